@@ -174,6 +174,17 @@ def mean_diameter(semiaxes):
     return float(2.0 * np.exp(np.log(a).mean(axis=1)).mean())
 
 
+def reduced_pressure(virial, dim, n_mobile, kT, t):
+    """Reduced pressure p = PV/(N kT) = 1 + Σ J n·r_AB / (d N kT t) of a run of length t.
+
+    ``virial`` is the collision virial Σ J n·r_AB of the run (``MDEngine.run_cycle``),
+    N the number of mobile particles; NaN if t, N or kT is not positive.
+    """
+    if not (t > 0 and n_mobile > 0 and kT > 0):
+        return np.nan
+    return 1.0 + virial / (dim * n_mobile * kT * t)
+
+
 def compress(engine, *, target_pressure=1e6, target_density=None,
              growth_rate=DEFAULT_GROWTH_RATE, final_growth_rate=DEFAULT_FINAL_GROWTH_RATE,
              max_collisions=None, max_cycles=None, progress=False, checkpoint=None,
@@ -211,7 +222,7 @@ def compress(engine, *, target_pressure=1e6, target_density=None,
         et1 = engine.temperature()
         T = 0.5 * (et0 + et1)
         if res["t"] > 0 and n_mob > 0 and T > 0:
-            p = 1.0 + res["virial"] / (engine.dim * n_mob * T * res["t"])
+            p = reduced_pressure(res["virial"], engine.dim, n_mob, T, res["t"])
         st["p"] = float(p)
         st["cycle"] += 1
         st["collisions"] += res["collisions"]
@@ -289,7 +300,7 @@ def measure_network(engine, *, n_collisions=None, kT=1.0):
     ci, cj, cimg = pairs[sel, 0], pairs[sel, 1], img[sel]
     f_e = impulse[sel] / t_total if t_total > 0 else impulse[sel]
     rattlers, keep = network.remove_rattlers(engine.n, engine.dim, ci, cj, engine.frozen)
-    p = 1.0 + virial / (engine.dim * n_mob * T0 * t_total) if t_total > 0 and n_mob else np.nan
+    p = reduced_pressure(virial, engine.dim, n_mob, T0, t_total)
     cnt_sorted = np.sort(counts)[::-1]
     return {"i": ci, "j": cj, "image": cimg, "counts": counts[sel], "f_euclid": f_e,
             "rattlers": rattlers, "keep": keep, "pressure": float(p), "t": t_total,
