@@ -20,11 +20,13 @@ from .geometry.contacts import ContactNetwork, contact_network  # noqa: E402
 from .io import load_packing, save_packing  # noqa: E402
 from .packing import DOFModel, Packing, Shape, dof_model  # noqa: E402
 from .rigidity import RigidSystem, assemble  # noqa: E402
+from .snap import SnapError, SnapResult, snap_to_contact  # noqa: E402
 
 __version__ = "0.1.0"
 
 __all__ = [
     "Certificate", "ContactNetwork", "DOFModel", "InvalidPackingError", "JamcertError",
-    "OverlapError", "Packing", "RigidSystem", "Shape", "SolverError", "assemble", "certify",
-    "contact_network", "dof_model", "load_packing", "save_packing",
+    "OverlapError", "Packing", "RigidSystem", "Shape", "SnapError", "SnapResult", "SolverError",
+    "assemble", "certify", "contact_network", "dof_model", "load_packing", "save_packing",
+    "snap_to_contact",
 ]

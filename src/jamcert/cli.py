@@ -37,6 +37,11 @@ def _build_parser():
     c.add_argument("--rigorous", action="store_true",
                    help="attempt a rigorous positive-definiteness proof for 'jammed'")
     c.add_argument("--keep-rattlers", action="store_true", help="do not exclude rattlers")
+    c.add_argument("--snap", action="store_true",
+                   help="first move the particles to the jamming point of the packing's contact "
+                        "network (jamcert.snap; for nearly jammed packings, e.g. from MD)")
+    c.add_argument("--snapped-output", metavar="FILE",
+                   help="with --snap: write the snapped packing to FILE (.json or .npz)")
     c.add_argument("--plot", metavar="OUT.png", help="draw the packing, forces and motion (2D)")
 
     sub.add_parser("scenes", help="list the built-in scenes")
@@ -80,8 +85,26 @@ def _cmd_certify(args):
         raise InvalidPackingError(f"--contact-tol must be >= 0 (got {args.contact_tol})")
     if args.rank_rtol is not None and not 0 <= args.rank_rtol < 1:
         raise InvalidPackingError(f"--rank-rtol must be in [0, 1) (got {args.rank_rtol})")
+    if args.snapped_output and not args.snap:
+        raise InvalidPackingError("--snapped-output needs --snap")
+    snap = None
+    if args.snap:
+        from .snap import snap_to_contact
+
+        snap = snap_to_contact(packing)
+        packing = snap.packing
+        print(f"snapped: max |zeta| {snap.zeta_before:.3g} -> {snap.zeta_after:.3g} in "
+              f"{snap.iterations} Newton steps, sizes x {snap.scale:.9g}, max move "
+              f"{snap.max_translation:.3g} (smallest semiaxes), {snap.max_rotation:.3g} rad",
+              file=sys.stderr)
+        if args.snapped_output:
+            from .io import save_packing
+
+            save_packing(packing, args.snapped_output)
     cert = certify(packing, contact_tol=tol, gap_tol=args.gap_tol, solver=args.solver,
                    rigorous=args.rigorous, keep_rattlers=args.keep_rattlers, rank_rtol=args.rank_rtol)
+    if snap is not None:
+        cert.checks["snap"] = snap.as_dict()
     if args.output:
         cert.save(args.output)
     print(cert.to_json() if args.json else cert.summary())

@@ -1,0 +1,187 @@
+"""Snapping nearly jammed packings onto the jamming point of their contact network."""
+
+import json
+
+import numpy as np
+import pytest
+
+from jamcert import certify
+from jamcert.cli import main
+from jamcert.errors import InvalidPackingError
+from jamcert.geometry.contacts import contact_network
+from jamcert.geometry.pw import pw_contact
+from jamcert.io import save_packing
+from jamcert.packing import Packing, dof_model
+from jamcert.rigidity import assemble
+from jamcert.scenes import scene
+from jamcert.snap import SnapError, size_derivative, snap_to_contact
+
+
+def with_contacts(packing):
+    return packing.replace(contacts=contact_network(packing).as_list())
+
+
+def exact_zeta(packing):
+    """ζ of every listed contact by the scalar PW kernel (independent of the batch path)."""
+    P = packing.shape_matrices_inv()
+    out = []
+    for i, j, img in packing.contacts:
+        rB = packing.centers[j] + (np.asarray(img) @ packing.box if packing.periodic else 0.0)
+        out.append(pw_contact(packing.centers[i].copy(), P[i], rB, P[j], -1.0)[0])
+    return np.array(out)
+
+
+@pytest.mark.parametrize("dim, frozen_a", [(2, False), (2, True), (3, False), (3, True)])
+def test_size_derivative_matches_finite_differences(dim, frozen_a):
+    rng = np.random.default_rng(3 + dim)
+    n_rot = 1 if dim == 2 else 4
+    ori = rng.uniform(0, np.pi, 2) if dim == 2 else rng.normal(size=(2, 4))
+    if dim == 3:
+        ori /= np.linalg.norm(ori, axis=1, keepdims=True)
+    semi = rng.uniform(0.5, 2.0, size=(2, dim))
+    centers = np.array([np.zeros(dim), rng.normal(size=dim) * 3.0 + 4.0])
+    pk = Packing(dim, centers, semi, ori, frozen=[frozen_a, False], contacts=[(0, 1)])
+    assert n_rot  # orientation layout as in Packing
+    net = contact_network(pk, check_overlaps=False)
+    grow = ~pk.frozen
+    h = 1e-6
+
+    def zeta(t):
+        s = semi.copy()
+        s[grow] *= np.exp(t)
+        return contact_network(pk.replace(semiaxes=s), check_overlaps=False).zeta[0]
+
+    fd = (zeta(h) - zeta(-h)) / (2 * h)
+    c = size_derivative(pk, net)[0]
+    assert c == pytest.approx(fd, rel=1e-7)
+    if not frozen_a:
+        assert c == pytest.approx(-2.0 * (1.0 + net.zeta[0]), rel=1e-12)
+
+
+def test_fig5_perturbed_snaps_back_to_the_scene():
+    """Fig. 5 is a strict local maximum of the mobile ellipse's size (it is pre-stress
+    stable), so snapping a shrunk, displaced copy must return exactly to it."""
+    ref = with_contacts(scene("fig5"))
+    mob = np.flatnonzero(~ref.frozen)
+    assert mob.size == 1
+    k = mob[0]
+    semi = ref.semiaxes.copy()
+    semi[k] *= 1 - 1e-5
+    centers = ref.centers.copy()
+    centers[k] += [2e-6, -1e-6]
+    ori = ref.orientations.copy()
+    ori[k] += 3e-6
+    pert = ref.replace(semiaxes=semi, centers=centers, orientations=ori)
+    res = snap_to_contact(pert)
+    out = res.packing
+    assert res.zeta_after <= 1e-13 and np.abs(exact_zeta(out)).max() <= 1e-13
+    np.testing.assert_allclose(out.centers, ref.centers, atol=1e-10)
+    np.testing.assert_allclose(out.orientations, ref.orientations, atol=1e-10)
+    np.testing.assert_allclose(out.semiaxes, ref.semiaxes, rtol=1e-11)
+    np.testing.assert_array_equal(out.semiaxes[ref.frozen], ref.semiaxes[ref.frozen])
+    assert res.scale == pytest.approx(1 / (1 - 1e-5), rel=1e-11)
+    assert res.min_force > 0 and res.residual <= 1e-13
+    cert = certify(out)
+    assert cert.verdict == "jammed" and cert.order == 2
+    assert res.iterations <= 6
+
+
+@pytest.mark.parametrize("name", ["fig5", "ellipse_among_four", "disk_among_three",
+                                  "sphere_among_four", "ellipsoid_among_six",
+                                  "rectangular_lattice", "triangular_lattice_disks",
+                                  "fig5_flexible"])
+def test_canonical_scenes_snap_back(name):
+    """Shrunk (1e-5) and displaced (1e-6) copies of the exactly touching scenes return to
+    them (up to a rigid translation in a periodic box) with the same verdict; the
+    lattices have several self-stresses (a degenerate optimum) and take the polish path."""
+    ref = with_contacts(scene(name))
+    mob = ~ref.frozen
+    semi = ref.semiaxes.copy()
+    semi[mob] *= 1 - 1e-5
+    centers = ref.centers.copy()
+    centers[mob] += 1e-6 * np.random.default_rng(1).normal(size=centers[mob].shape)
+    res = snap_to_contact(ref.replace(semiaxes=semi, centers=centers))
+    out = res.packing
+    assert np.abs(exact_zeta(out)).max() <= 1e-13
+    shift = out.centers - ref.centers
+    if ref.periodic:
+        shift -= shift.mean(axis=0)
+    assert np.abs(shift).max() <= 1e-9
+    assert res.scale == pytest.approx(1 / (1 - 1e-5), rel=1e-9)
+    assert certify(out).verdict == certify(ref).verdict
+
+
+@pytest.fixture(scope="module")
+def md_ellipses():
+    from jamcert.md import generate_packing
+
+    return generate_packing(40, 2, ratio=1.5, mixture="binary", target_pressure=1e6, rng=1)
+
+
+def test_md_ellipse_packing_snaps_to_a_jammed_packing(md_ellipses):
+    packing, contacts, forces, stats = md_ellipses
+    res = snap_to_contact(packing, forces=forces)
+    out = res.packing
+    # every contact touches (independent scalar kernel), nothing else touches or overlaps
+    assert np.abs(exact_zeta(out)).max() <= 1e-13
+    assert res.min_other_zeta is not None and res.min_other_zeta > 1e-8
+    assert len(out.contacts) == len(contacts) and not res.dropped and not res.added
+    # the multipliers are a strictly positive self-stress of the snapped A ...
+    system = assemble(out, contact_network(out), dof_model(out))
+    f = res.forces
+    assert f.min() > 0
+    assert np.linalg.norm(system.A @ f) <= 1e-12 * np.linalg.norm(abs(system.A) @ f)
+    # ... and agree with the MD forces (time-averaged momentum transfer)
+    corr = f @ forces / np.linalg.norm(f) / np.linalg.norm(forces)
+    assert corr > 0.99
+    # a small correction: sizes grow by O(1/p), particles move along floppy modes
+    assert 1.0 < res.scale < 1.0 + 1e-4
+    assert res.max_translation < 0.05 and res.max_rotation < 0.05
+    cert = certify(out)  # default rank rule: the self-stress is now exact
+    assert cert.verdict == "jammed" and cert.order == 2 and cert.n_stresses == 1
+
+
+def test_inconsistent_network_raises():
+    """A triangular lattice with every neighbour as a contact is overconstrained
+    (3N contacts, 2N DOFs); in a box stretched along x no configuration closes them all."""
+    ref = with_contacts(scene("triangular_lattice_disks"))
+    stretch = np.diag([1.0 + 1e-3, 1.0])
+    pert = ref.replace(centers=ref.centers @ stretch, box=ref.box @ stretch)
+    assert contact_network(pert).zeta.min() > 0
+    with pytest.raises(SnapError, match="snap_to_contact"):
+        snap_to_contact(pert)
+    # the unstretched lattice, shrunk, snaps back to touching (a consistent network)
+    res = snap_to_contact(ref.replace(semiaxes=ref.semiaxes * (1 - 1e-4)))
+    assert res.zeta_after <= 1e-13 and res.scale == pytest.approx(1 / (1 - 1e-4), rel=1e-12)
+
+
+def test_bad_input():
+    pk = scene("fig5")
+    with pytest.raises(InvalidPackingError, match="contacts"):
+        snap_to_contact(pk.replace(contacts=None))
+    pk = with_contacts(pk)
+    with pytest.raises(InvalidPackingError, match="tol"):
+        snap_to_contact(pk, tol=0.0)
+    with pytest.raises(InvalidPackingError, match="max_iter"):
+        snap_to_contact(pk, max_iter=0)
+    with pytest.raises(InvalidPackingError, match="forces"):
+        snap_to_contact(pk, forces=[1.0, 2.0])
+    with pytest.raises(InvalidPackingError, match="frozen"):
+        snap_to_contact(pk.replace(frozen=np.ones(pk.n, dtype=bool)))
+
+
+def test_cli_certify_snap(tmp_path, capsys):
+    ref = with_contacts(scene("fig5"))
+    semi = ref.semiaxes.copy()
+    semi[~ref.frozen] *= 1 - 1e-6
+    path = tmp_path / "near.json"
+    save_packing(ref.replace(semiaxes=semi), path)
+    snapped = tmp_path / "snapped.json"
+    assert main(["certify", str(path), "--snap", "--snapped-output", str(snapped),
+                 "--json"]) == 0
+    captured = capsys.readouterr()
+    data = json.loads(captured.out)
+    assert data["verdict"] == "jammed" and data["checks"]["snap"]["zeta_after"] <= 1e-13
+    assert "snapped:" in captured.err and snapped.exists()
+    assert main(["certify", str(path), "--snapped-output", str(snapped)]) == 2
+    assert "--snap" in capsys.readouterr().err
