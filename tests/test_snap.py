@@ -185,3 +185,26 @@ def test_cli_certify_snap(tmp_path, capsys):
     assert "snapped:" in captured.err and snapped.exists()
     assert main(["certify", str(path), "--snapped-output", str(snapped)]) == 2
     assert "--snap" in capsys.readouterr().err
+
+
+def test_cli_generate_snap_keeps_the_md_state_when_snapping_fails(tmp_path, capsys):
+    """30 binary disks at p = 1e4 (seed 3) give an overconstrained network: the snap
+    stalls, and `generate --snap` still writes the (expensive) MD result."""
+    import argparse
+
+    from jamcert.io import load_packing
+    from jamcert.md.cli import add_generate_parser
+
+    ap = argparse.ArgumentParser()
+    add_generate_parser(ap.add_subparsers(dest="command"))
+    out = tmp_path / "p.json"
+    forces = tmp_path / "f.json"
+    args = ap.parse_args(["generate", "30", "--mixture", "binary", "--pressure", "1e4",
+                          "--seed", "3", "-o", str(out), "--quiet", "--snap",
+                          "--forces", str(forces)])
+    assert args.handler(args) == 0
+    err = capsys.readouterr().err
+    assert "not snapped" in err and "stalls" in err
+    pk = load_packing(out)
+    assert pk.contacts and "snap" not in json.loads(forces.read_text())["stats"]
+    assert contact_network(pk).zeta.max() > 1e-8  # the MD state, gaps open

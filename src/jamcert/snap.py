@@ -75,10 +75,12 @@ POLISH_ZETA = 1e-9
 #: Active-set rounds (contacts dropped for negative multipliers / added for overlaps).
 MAX_ROUNDS = 4
 
-#: Largest accepted step, relative to the smallest semiaxis (translations) or in
-#: radians (rotations) and log-size: snapping is a small correction, never a
-#: rearrangement; a larger step means the network is not near a jamming point.
+#: Largest step, relative to the smallest semiaxis (translations) or in radians
+#: (rotations) and log-size: longer Newton steps are shortened to this (damped
+#: Newton), at most MAX_DAMPED times in a round — snapping is a small correction,
+#: never a rearrangement.
 MAX_STEP = 0.05
+MAX_DAMPED = 10
 
 
 class SnapError(InvalidPackingError):
@@ -234,6 +236,8 @@ def _solve_network(packing, contact_list, f0, grow, tol, max_iter, amin):
     f = None if f0 is None else np.asarray(f0, dtype=float)
     history = []
     steps = 0
+    damped = 0
+    mark = 0  # history index from which a stall is judged
     polish = False  # Gauss–Newton on ζ = 0 alone, after the optimality system stalled
     for it in range(max_iter + 1):
         net = contact_network(current, check_overlaps=False)
@@ -251,7 +255,8 @@ def _solve_network(packing, contact_list, f0, grow, tol, max_iter, amin):
         history.append((zmax, res))
         if zmax <= tol and (res <= tol or polish):
             return current, f, log_scale, total, history, steps
-        merit = [max(h[0], 0.0 if polish else h[1]) for h in history[-1 - STALL_ITER:]]
+        merit = [max(h[0], 0.0 if polish else h[1])
+                 for h in history[max(mark, len(history) - 1 - STALL_ITER):]]
         if len(merit) > STALL_ITER and merit[-1] > 0.5 * merit[0]:
             if polish or zmax > POLISH_ZETA:
                 raise SnapError(
@@ -262,8 +267,7 @@ def _solve_network(packing, contact_list, f0, grow, tol, max_iter, amin):
             # several self-stresses and a degenerate optimum: the multipliers stall while
             # the geometry is within POLISH_ZETA of the jamming point; close the gaps
             polish = True
-            history.clear()
-            history.append((zmax, res))
+            mark = len(history) - 1
         if it == max_iter:
             break
         if polish:
@@ -273,10 +277,17 @@ def _solve_network(packing, contact_list, f0, grow, tol, max_iter, amin):
             dQ, dt, df = _kkt_step(system.stress_matrix(f).tocsc(), A, c, f, net.zeta)
         local = dof.expand(dQ)
         big = max(np.abs(local[:, :d]).max() / amin, np.abs(local[:, d:]).max(), abs(dt))
-        if not np.isfinite(big) or big > MAX_STEP:
-            raise SnapError(f"snap_to_contact: Newton step {it + 1} moves by {big:.3g} "
-                            f"(> {MAX_STEP:g} particle sizes/radians): the contact network is "
-                            "not close to a jamming point")
+        if not np.isfinite(big):
+            raise SnapError(f"snap_to_contact: Newton step {it + 1} is not finite")
+        if big > MAX_STEP:  # damped Newton: at most MAX_STEP per step, far from the optimum
+            damp = MAX_STEP / big
+            local, dt, df = local * damp, dt * damp, df * damp
+            damped += 1
+            if damped > MAX_DAMPED:
+                raise SnapError(f"snap_to_contact: {damped} damped Newton steps (the last "
+                                f"asked for {big:.3g} particle sizes/radians): the contact "
+                                "network is not close to a jamming point")
+            mark = len(history)  # restart the stall count after a damped step
         moved = move(current, local)
         semi = moved.semiaxes.copy()
         semi[grow] *= np.exp(dt)
@@ -379,6 +390,12 @@ def snap_to_contact(packing: Packing, *, contacts=None, forces=None, tol: float 
     else:
         raise SnapError(f"snap_to_contact: the active set still changes after {MAX_ROUNDS} "
                         f"rounds (dropped {dropped}, added {added})")
+    if packing.periodic and not packing.frozen.any():
+        # the solve pinned one particle; undo the mean drift by a rigid translation of
+        # every particle (exact in a periodic box), so displacements are relative ones
+        drift = total[:, :packing.dim].mean(axis=0)
+        current = current.replace(centers=current.centers - drift)
+        total[:, :packing.dim] -= drift
     final = contact_network(current, tol=tol)  # raises OverlapError on any overlap
     near = final.near["zeta"]
     system = assemble(current, final, dof_model(current, remove_global_translations=False))

@@ -35,6 +35,9 @@ def add_generate_parser(subparsers):
     g.add_argument("--resume", action="store_true", help="continue from --checkpoint if it exists")
     g.add_argument("--forces", default=None,
                    help="also write the contact forces and statistics to this JSON file")
+    g.add_argument("--snap", action="store_true",
+                   help="write the packing snapped to the jamming point of its contact network "
+                        "(jamcert.snap); on failure the MD state is written and a warning printed")
     g.add_argument("--quiet", action="store_true", help="no progress line on stderr")
     g.set_defaults(handler=run_generate)
     return g
@@ -58,18 +61,30 @@ def run_generate(args):
         target_pressure=args.pressure, target_density=args.density, rng=args.seed,
         progress=not args.quiet, checkpoint=args.checkpoint, resume=args.resume,
         max_collisions=args.max_collisions)
-    write_packing(packing, args.output)
     summary = {k: _plain(v) for k, v in stats.items() if k not in ("history",)}
+    if args.snap:
+        from ..snap import SnapError, snap_to_contact
+
+        try:
+            snap = snap_to_contact(packing, forces=forces)
+        except SnapError as exc:  # keep the (expensive) MD result
+            print(f"jamcert generate: warning: not snapped: {exc}", file=sys.stderr)
+        else:
+            packing, forces = snap.packing, snap.forces
+            contacts = list(packing.contacts)
+            summary["snap"] = _plain(snap.as_dict())
+            summary["phi"] = packing.volume_fraction()
+    write_packing(packing, args.output)
     if args.forces:
         from ..io import atomic_write
 
         with atomic_write(args.forces, "w", encoding="utf-8") as fh:
             json.dump({"contacts": [[i, j, list(n)] for i, j, n in contacts],
                        "forces": [float(x) for x in forces], "stats": summary}, fh)
-    phi = stats["phi"]
+    phi = summary["phi"]
     print(f"wrote {args.output}: N = {packing.n}, phi = {phi:.6f}, "
           f"p = {stats['pressure_final']:.3g}, Z = {stats['z_mean']:.3f}, "
-          f"rattlers = {stats['n_rattlers']}, contacts = {stats['n_contacts']}, "
+          f"rattlers = {stats['n_rattlers']}, contacts = {len(contacts)}, "
           f"{stats['collisions']} collisions in {stats['wall_time']:.1f} s", file=sys.stdout)
     return 0
 
