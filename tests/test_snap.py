@@ -149,7 +149,13 @@ def test_inconsistent_network_raises():
     pert = ref.replace(centers=ref.centers @ stretch, box=ref.box @ stretch)
     assert contact_network(pert).zeta.min() > 0
     with pytest.raises(SnapError, match="snap_to_contact"):
-        snap_to_contact(pert)
+        snap_to_contact(pert, method="newton")
+    # the SQP (method="auto" after Newton fails) finds the stretched lattice's own jamming
+    # point: the contacts that cannot close are dropped, nothing overlaps
+    res = snap_to_contact(pert)
+    assert res.method == "sqp" and res.newton_error and res.dropped and not res.added
+    assert res.zeta_after <= 1e-13 and np.abs(exact_zeta(res.packing)).max() <= 1e-13
+    assert res.min_other_zeta > 0
     # the unstretched lattice, shrunk, snaps back to touching (a consistent network)
     res = snap_to_contact(ref.replace(semiaxes=ref.semiaxes * (1 - 1e-4)))
     assert res.zeta_after <= 1e-13 and res.scale == pytest.approx(1 / (1 - 1e-4), rel=1e-12)
@@ -187,10 +193,18 @@ def test_cli_certify_snap(tmp_path, capsys):
     assert "--snap" in capsys.readouterr().err
 
 
-def test_cli_generate_snap_keeps_the_md_state_when_snapping_fails(tmp_path, capsys):
-    """30 binary disks at p = 1e4 (seed 3) give an overconstrained network: the snap
-    stalls, and `generate --snap` still writes the (expensive) MD result."""
+def test_cli_generate_snap_keeps_the_md_state_when_snapping_fails(tmp_path, capsys,
+                                                                   monkeypatch):
+    """30 binary disks at p = 1e4 (seed 3) give an overconstrained network: Newton
+    stalls (the SQP fallback of method="auto" would snap it, so it is switched off here),
+    and `generate --snap` still writes the (expensive) MD result."""
     import argparse
+
+    import jamcert.snap
+
+    newton_only = jamcert.snap.snap_to_contact
+    monkeypatch.setattr(jamcert.snap, "snap_to_contact",
+                        lambda *a, **k: newton_only(*a, method="newton", **k))
 
     from jamcert.io import load_packing
     from jamcert.md.cli import add_generate_parser
@@ -208,3 +222,77 @@ def test_cli_generate_snap_keeps_the_md_state_when_snapping_fails(tmp_path, caps
     pk = load_packing(out)
     assert pk.contacts and "snap" not in json.loads(forces.read_text())["stats"]
     assert contact_network(pk).zeta.max() > 1e-8  # the MD state, gaps open
+
+
+def _fig5_missing_contact(drop):
+    """Fig. 5 shrunk by 1e-2, displaced and rotated by 2 %, with contact ``drop`` missing
+    from the list: Newton on the two listed contacts runs off (no isolated maximum)."""
+    ref = with_contacts(scene("fig5"))
+    k = np.flatnonzero(~ref.frozen)[0]
+    semi = ref.semiaxes.copy()
+    semi[k] *= 1 - 1e-2
+    centers = ref.centers.copy()
+    centers[k] += [0.02, -0.01]
+    ori = ref.orientations.copy()
+    ori[k] += 0.02
+    contacts = [c for q, c in enumerate(ref.contacts) if q != drop]
+    return ref, ref.replace(semiaxes=semi, centers=centers, orientations=ori,
+                            contacts=contacts)
+
+
+def test_sqp_recovers_where_newton_fails():
+    ref, pert = _fig5_missing_contact(0)
+    with pytest.raises(SnapError, match="damped Newton"):
+        snap_to_contact(pert, method="newton")
+    for method in ("auto", "sqp"):
+        res = snap_to_contact(pert, method=method)
+        assert res.method == "sqp" and res.sqp_iterations >= 1
+        assert (res.newton_error is not None) == (method == "auto")
+        out = res.packing
+        np.testing.assert_allclose(out.centers, ref.centers, atol=1e-9)
+        np.testing.assert_allclose(out.orientations, ref.orientations, atol=1e-9)
+        np.testing.assert_allclose(out.semiaxes, ref.semiaxes, rtol=1e-9)
+        assert res.added == (tuple(ref.contacts[0]),) and not res.dropped
+        assert np.abs(exact_zeta(out)).max() <= 1e-13 and res.min_force > 0
+        assert res.as_dict()["method"] == "sqp"
+        cert = certify(out)
+        assert cert.verdict == "jammed" and cert.order == 2
+
+
+def test_sqp_iterates_never_overlap(md_ellipses, monkeypatch):
+    """Every trial point the SQP keeps is overlap-free for every candidate pair (exact ζ),
+    and on a packing Newton snaps, the SQP reaches the same jamming point."""
+    import jamcert.snap as snap
+    from jamcert.geometry.contacts import candidate_pairs, pair_geometry
+
+    def min_zeta(pk):
+        i, j, img = candidate_pairs(pk)
+        keep = ~(pk.frozen[i] & pk.frozen[j])
+        return pair_geometry(pk, i[keep], j[keep], img[keep])[0].min()
+
+    seen = []
+    restore = snap._restore
+
+    def checked(packing, grow, net):
+        out = restore(packing, grow, net)
+        if out[0] is not None:
+            seen.append(min_zeta(out[0]))
+        return out
+
+    monkeypatch.setattr(snap, "_restore", checked)
+    packing, contacts, forces, stats = md_ellipses
+    res = snap_to_contact(packing, forces=forces, method="sqp")
+    assert len(seen) >= 2 and min(seen) >= -1e-14
+    assert min_zeta(res.packing) >= -1e-14
+    monkeypatch.setattr(snap, "_restore", restore)
+    ref = snap_to_contact(packing, forces=forces, method="newton")
+    assert res.scale == pytest.approx(ref.scale, rel=1e-12)
+    np.testing.assert_allclose(res.packing.centers, ref.packing.centers, atol=1e-8)
+
+
+def test_method_validation():
+    pk = with_contacts(scene("fig5"))
+    with pytest.raises(InvalidPackingError, match="method"):
+        snap_to_contact(pk, method="bfgs")
+    with pytest.raises(InvalidPackingError, match="sqp_max_iter"):
+        snap_to_contact(pk, method="sqp", sqp_max_iter=0)
