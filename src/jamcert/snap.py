@@ -40,7 +40,8 @@ The snapped packing is a different packing from the input (by the reported
 displacements, O(1/p)); a certificate of it says nothing rigorous about the unsnapped
 one.  Contacts whose multiplier comes out negative are dropped (they would open on
 further compression) and non-contacts that would overlap are added, up to
-``MAX_ROUNDS`` times (an active-set loop).
+``MAX_ROUNDS`` times (an active-set loop).  When Newton fails, ``method="auto"`` falls
+back to the overlap-free SQP of :mod:`jamcert.snap_sqp`.
 """
 
 from __future__ import annotations
@@ -52,7 +53,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from .errors import InvalidPackingError
-from .geometry.contacts import ContactNetwork, candidate_pairs, contact_network, pair_geometry
+from .geometry.contacts import ContactNetwork, contact_network
 from .motion import move
 from .packing import Packing, dof_model
 from .rigidity import assemble
@@ -82,32 +83,9 @@ MAX_ROUNDS = 4
 MAX_STEP = 0.05
 MAX_DAMPED = 10
 
-#: SQP fallback (``method="sqp"``, or ``"auto"`` after Newton fails): at most this many
-#: QPs; pairs with ζ below SQP_NEAR (or 10 × the trust radius) enter each QP as
-#: constraints ζ_p + ∇ζ_pᵀ δQ + c_p δt ≥ 0; the trust radius starts at SQP_DELTA0 and
-#: never exceeds MAX_STEP (same units as MAX_STEP).
+#: Most QPs of the SQP fallback (``method="sqp"``, or ``"auto"`` after Newton fails;
+#: :mod:`jamcert.snap_sqp`).
 SQP_MAX_ITER = 200
-SQP_NEAR = 1e-2
-SQP_DELTA0 = 1e-2
-
-#: The SQP hands over to the Newton polish once its active set (duals above
-#: SQP_ACTIVE × the largest) has not changed for two accepted steps and the last step
-#: was below SQP_POLISH_STEP (units of MAX_STEP).
-SQP_ACTIVE = 1e-6
-SQP_POLISH_STEP = 1e-4
-
-#: Trust radius below which the SQP gives up (no step of that size increases t).
-SQP_MIN_DELTA = 1e-13
-
-#: The SQP is at its end point when a QP predicts a gain in t below SQP_T_TOL (rounding
-#: of ζ) or a step below SQP_DONE_STEP; it then polishes, at most SQP_MAX_POLISH times.
-SQP_T_TOL = 1e-14
-SQP_DONE_STEP = 1e-9
-SQP_MAX_POLISH = 5
-
-#: Augmented-Lagrangian weight k of the QP model, relative to max |H(f)| / max |J_w J_wᵀ|;
-#: large enough that μ (the proximal term keeping the model concave) stays small.
-SQP_PENALTY = 1e5
 
 METHODS = ("auto", "newton", "sqp")
 
@@ -383,251 +361,6 @@ def _newton_rounds(packing, contact_list, f0, grow, tol, max_iter, amin):
                     f"rounds (dropped {dropped}, added {added})")
 
 
-# ----------------------------------------------------------------------------------
-# SQP fallback: maximise t subject to ζ_p(Q, t) ≥ 0 for every near pair
-# ----------------------------------------------------------------------------------
-
-def _pair_key(i, j, image):
-    """Canonical (i ≤ j, image) key of a pair (the same pair seen from j flips image)."""
-    image = tuple(int(v) for v in image)
-    if i > j or (i == j and image < tuple(-v for v in image)):
-        return int(j), int(i), tuple(-v for v in image)
-    return int(i), int(j), image
-
-
-def _pairs_network(packing, i, j, image):
-    """ContactNetwork of the given pairs (exact PW ζ, λ* for A, H and c)."""
-    zeta, lam, normal, point, gap, _flag = pair_geometry(packing, i, j, image)
-    return ContactNetwork(i=i, j=j, image=image, zeta=zeta, lam=lam, gap=gap, normal=normal,
-                          point=point, near={}, tol=0.0, gap_tol=None)
-
-
-def _all_pairs(packing):
-    """Every candidate pair with a mobile particle, with its exact network."""
-    i, j, img = candidate_pairs(packing)
-    keep = ~(packing.frozen[i] & packing.frozen[j])
-    return _pairs_network(packing, i[keep], j[keep], img[keep])
-
-
-def _select(net, keys):
-    """Sub-network of the pairs with index array ``keys``."""
-    return ContactNetwork(i=net.i[keys], j=net.j[keys], image=net.image[keys],
-                          zeta=net.zeta[keys], lam=net.lam[keys], gap=net.gap[keys],
-                          normal=net.normal[keys], point=net.point[keys], near={}, tol=0.0,
-                          gap_tol=None)
-
-
-def _restore(packing, grow, net):
-    """Shrink the growing particles until no pair overlaps: (packing, log-size change, net).
-
-    For two growing particles 1 + ζ scales exactly as e^(−2t) (μ of the PW function
-    scales with the sizes), so s = ½ log(1 + ζ_min) closes the worst overlap at once;
-    pairs with a frozen partner take Newton steps s = ζ/|c| on the exact ζ.
-    """
-    s_total = 0.0
-    for _ in range(8):
-        bad = net.zeta < 0.0
-        if not bad.any():
-            return packing, s_total, net
-        both = grow[net.i] & grow[net.j]
-        s = 0.0
-        if (bad & both).any():
-            s = 0.5 * float(np.log1p(net.zeta[bad & both].min()))
-        one = bad & ~both
-        if one.any():
-            c = size_derivative(packing, _select(net, np.flatnonzero(one)), grow)
-            s = min(s, float((net.zeta[one] / np.abs(c)).min()))
-        s -= 4e-16  # land on the feasible side of rounding
-        semi = packing.semiaxes.copy()
-        semi[grow] *= np.exp(s)
-        packing = packing.replace(semiaxes=semi)
-        s_total += s
-        net = _pairs_network(packing, net.i, net.j, net.image)
-    if (net.zeta < 0.0).any():
-        return None, s_total, net
-    return packing, s_total, net
-
-
-def _positive_definite(K):
-    """Inertia test of a sparse symmetric matrix by an LU with diagonal pivots."""
-    try:
-        lu = spla.splu(K.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
-                       options={"SymmetricMode": True})
-    except RuntimeError:
-        return False
-    if not np.array_equal(lu.perm_r, lu.perm_c):
-        return False
-    return bool(np.all(lu.U.diagonal() > 0))
-
-
-def _dof_scale(dof, dim, amin):
-    """Trust-region unit of each reduced DOF: amin for translations, 1 rad for rotations."""
-    scale = np.ones(dof.n_dof)
-    for q in range(int(dof.ndof.max()) if dof.ndof.size else 0):
-        has = dof.ndof > q
-        trans = np.abs(dof.basis[has, :dim, q]).sum(axis=1) > 0
-        scale[dof.offsets[:-1][has] + q] = np.where(trans, amin, 1.0)
-    return scale
-
-
-def _solve_qp(Kq, lin, A, c, zeta, bound):
-    """min −δt + linᵀx + ½ xᵀ Kq x over x = (δQ, δt)  s.t.  ζ + Aᵀ δQ + c δt ≥ 0,
-    |x| ≤ bound (Clarabel).
-
-    Returns (δQ, δt, duals of the pair constraints) or None when not solved.
-    """
-    import clarabel
-
-    n, m = A.shape
-    nv = n + 1
-    P = sp.triu(Kq, format="csc")
-    q = np.array(lin, dtype=float)
-    q[-1] -= 1.0
-    G = sp.vstack([sp.hstack([-A.T, -sp.csc_matrix(c[:, None])]),
-                   sp.identity(nv), -sp.identity(nv)], format="csc")
-    h = np.concatenate([zeta, bound, bound])
-    settings = clarabel.DefaultSettings()
-    settings.verbose = False
-    settings.max_iter = 200
-    solver = clarabel.DefaultSolver(P, q, G, h, [clarabel.NonnegativeConeT(m + 2 * nv)],
-                                    settings)
-    sol = solver.solve()
-    if str(sol.status) not in ("Solved", "AlmostSolved"):
-        return None
-    x = np.asarray(sol.x)
-    z = np.asarray(sol.z)[:m]
-    return x[:n], float(x[n]), np.maximum(z, 0.0)
-
-
-def _trial(current, dof, grow, amin, H, dQ, dt):
-    """Move by (δQ, δt), then restore feasibility: (packing or None, actual gain in t,
-    predicted gain δt + ½ δQᵀ H(f) δQ, step size, local move, pairs network, restoration
-    shrink, the moved packing before restoration)."""
-    d = current.dim
-    local = dof.expand(dQ)
-    step = max(np.abs(local[:, :d]).max() / amin, np.abs(local[:, d:]).max(), abs(dt))
-    pred = dt + 0.5 * float(dQ @ (H @ dQ))
-    moved = move(current, local)
-    semi = moved.semiaxes.copy()
-    semi[grow] *= np.exp(dt)
-    moved = moved.replace(semiaxes=semi)
-    trial, s, trial_net = _restore(moved, grow, _all_pairs(moved))
-    return trial, dt + s, pred, step, local, trial_net, s, moved
-
-
-def _sqp(packing, contact_list, f0, grow, tol, max_iter, amin, sqp_max_iter):
-    """Trust-region SQP from ``packing`` to a local maximum of t with no overlap.
-
-    Every iterate is feasible (ζ ≥ 0 for every candidate pair, by :func:`_restore`), and
-    t increases at every accepted step.  Returns (the result of :func:`_newton_rounds`
-    from the SQP's end point, its displacement, log-scale and the SQP history).
-    """
-    d = packing.dim
-    pin = packing.periodic and not packing.frozen.any()
-    dof = dof_model(packing, remove_global_translations=pin)
-    unit = _dof_scale(dof, d, amin)
-    Dm = sp.diags(np.concatenate([1.0 / unit**2, [1.0]]))
-    fmap = {}
-    if f0 is not None:
-        sub = packing.replace(contacts=contact_list)
-        net0 = contact_network(sub, check_overlaps=False)
-        c0 = size_derivative(sub, net0, grow)
-        f0 = -np.asarray(f0, dtype=float) / float(c0 @ f0)
-        fmap = {_pair_key(a, b, img): float(v)
-                for (a, b, img), v in zip(zip(net0.i, net0.j, net0.image), f0) if v > 0}
-    current = packing
-    allnet = _all_pairs(current)
-    current, log_scale, allnet = _restore(current, grow, allnet)  # (no-op: input checked)
-    total = np.zeros((packing.n, d + (1 if d == 2 else 3)))
-    delta, mu = SQP_DELTA0, None
-    history, stable, last_active, polish_error, polishes = [], 0, None, None, 0
-    for it in range(sqp_max_iter):
-        sel = np.flatnonzero((allnet.zeta < max(SQP_NEAR, 10 * delta))
-                             | np.array([_pair_key(a, b, g) in fmap for a, b, g in
-                                         zip(allnet.i, allnet.j, allnet.image)], dtype=bool))
-        net = _select(allnet, sel)
-        keys = [_pair_key(a, b, g) for a, b, g in zip(net.i, net.j, net.image)]
-        system = assemble(current, net, dof)
-        A = system.A.tocsc()
-        c = size_derivative(current, net, grow)
-        f = np.array([fmap.get(k, 0.0) for k in keys])
-        H = system.stress_matrix(f).tocsc()
-        act = f > SQP_ACTIVE * max(f.max(initial=0.0), 1e-300)
-        # concave model: the Lagrangian's Hessian H(f) minus an augmented-Lagrangian
-        # penalty k/2 ‖ζ_w + J_wᵀ x‖² on the linearised active pairs (x = (δQ, δt),
-        # J_w = [A_w; c_wᵀ]), minus μ D: the penalty vanishes on the QP's solution when
-        # the active set is right, so it convexifies without biasing the step
-        Jw = sp.vstack([A[:, act], sp.csc_matrix(c[act][None, :])], format="csc")
-        Hb = sp.block_diag([H, sp.csc_matrix((1, 1))], format="csc")
-        href = max(float(abs(H).max()) if H.nnz else 0.0, 1e-3 / max(len(keys), 1))
-        G = (Jw @ Jw.T).tocsc()
-        k = SQP_PENALTY * href / max(float(abs(G).max()) if G.nnz else 0.0, 1e-300)
-        M = (k * G - Hb).tocsc()
-        mu = href * 1e-6 if mu is None else max(mu / 4.0, href * 1e-6)
-        while not _positive_definite(M + mu * Dm):
-            mu *= 4.0
-        Kq = (M + mu * Dm).tocsc()
-        lin_q = k * (Jw @ net.zeta[act])
-        bound = np.concatenate([delta * unit, [delta]])
-        qp = _solve_qp(Kq, lin_q, A, c, net.zeta, bound)
-        if qp is None:
-            delta *= 0.25
-            history.append((it, "qp failed", delta))
-            if delta < SQP_MIN_DELTA:
-                break
-            continue
-        dQ, dt, z = qp
-        trial, actual, pred, step, local, trial_net, s, moved = _trial(
-            current, dof, grow, amin, H, dQ, dt)
-        if trial is None or actual < 0.75 * pred:
-            # second-order correction: the QP again with each pair's constraint shifted by
-            # its nonlinearity at the trial point (curved constraints of weak contacts
-            # otherwise cap the step through the restoration shrink)
-            lin = net.zeta + A.T @ dQ + c * dt
-            bend = _pairs_network(moved, net.i, net.j, net.image).zeta - lin
-            qp2 = _solve_qp(Kq, k * (Jw @ (net.zeta + bend)[act]), A, c, net.zeta + bend, bound)
-            if qp2 is not None:
-                t2 = _trial(current, dof, grow, amin, H, qp2[0], qp2[1])
-                if t2[0] is not None and (trial is None or t2[1] > actual):
-                    dQ, dt, z = qp2
-                    trial, actual, pred, step, local, trial_net, s, moved = t2
-        accept = trial is not None and actual > 0 and (pred <= 0 or actual >= 0.1 * pred)
-        fmap = {kk: float(v) for kk, v in zip(keys, z) if v > 0}
-        active = frozenset(kk for kk, v in zip(keys, z) if v > SQP_ACTIVE * max(z.max(), 1e-300))
-        history.append((it, float(actual), float(step), float(delta), float(mu), len(active),
-                        bool(accept)))
-        done = pred <= SQP_T_TOL or step <= SQP_DONE_STEP  # nothing left to gain
-        if accept:
-            current, allnet = trial, trial_net
-            log_scale += actual
-            total += local
-            if step >= 0.99 * delta and (pred <= 0 or actual >= 0.75 * pred):
-                delta = min(2.0 * delta, MAX_STEP)
-            stable = stable + 1 if active == last_active else 0
-            last_active = active
-        else:
-            delta = 0.25 * min(delta, step)
-            stable = 0
-        if done or (accept and stable >= 2 and step <= SQP_POLISH_STEP):
-            polishes += 1
-            contacts = sorted(active)
-            fa = np.array([fmap[kk] for kk in contacts])
-            try:
-                out = _newton_rounds(current, contacts, fa, grow, tol, max_iter, amin)
-            except SnapError as exc:  # not yet close enough: keep climbing
-                polish_error = str(exc)
-                stable = 0
-                if done and polishes >= SQP_MAX_POLISH:
-                    break
-            else:
-                return out, total, log_scale, it + 1, history
-        if delta < SQP_MIN_DELTA:
-            break
-    raise SnapError(
-        f"snap_to_contact: the SQP found no jamming point after {len(history)} QPs (trust "
-        f"radius {delta:.3g}; last Newton polish: {polish_error or 'not tried'})")
-
-
 def snap_to_contact(packing: Packing, *, contacts=None, forces=None, tol: float = SNAP_TOL,
                     max_iter: int = MAX_ITER, method: str = "auto",
                     sqp_max_iter: int = SQP_MAX_ITER) -> SnapResult:
@@ -681,6 +414,8 @@ def snap_to_contact(packing: Packing, *, contacts=None, forces=None, tol: float 
     OverlapError
         The input already overlaps.
     """
+    from . import snap_sqp  # the fallback imports this module's Newton parts
+
     if method not in METHODS:
         raise InvalidPackingError(f"snap_to_contact: method must be one of {METHODS} "
                                   f"(got {method!r})")
@@ -723,7 +458,7 @@ def snap_to_contact(packing: Packing, *, contacts=None, forces=None, tol: float 
     if out is None:
         used = "sqp"
         try:
-            out, total_sqp, log_sqp, sqp_iters, _hist = _sqp(
+            out, total_sqp, log_sqp, sqp_iters, _hist = snap_sqp.sqp(
                 packing, contact_list, forces, grow, tol, max_iter, amin, sqp_max_iter)
         except SnapError as exc:
             if newton_error is None:
@@ -733,8 +468,8 @@ def snap_to_contact(packing: Packing, *, contacts=None, forces=None, tol: float 
     total = total + total_sqp
     log_scale += log_sqp
     if used == "sqp":  # contact changes relative to the input list
-        old = {_pair_key(*cc): cc for cc in contact_list}
-        new = {_pair_key(*cc): cc for cc in final_list}
+        old = {snap_sqp.pair_key(*cc): cc for cc in contact_list}
+        new = {snap_sqp.pair_key(*cc): cc for cc in final_list}
         dropped = [old[kk] for kk in old if kk not in new]
         added = [new[kk] for kk in new if kk not in old]
     if packing.periodic and not packing.frozen.any():
