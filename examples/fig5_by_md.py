@@ -5,13 +5,15 @@ ellipses have the same size and grow at the same rate until the mobile one is tr
 and the reduced pressure reaches ``TARGET_PRESSURE``.  Three same-size ellipses cannot
 close a cage around a fourth one that still moves freely, so the mobile ellipse may
 slip out at the start; the script then tries the next seed.  The contact network is
-read off a fixed-density run and handed to the certifier.
+read off a fixed-density run, snapped to exact contact (`jamcert.snap_to_contact`) and
+handed to the certifier.
 
 Run:  PYTHONPATH=src python3 examples/fig5_by_md.py
 """
 
 import numpy as np
 
+import jamcert
 from jamcert.geometry.pw import pw_contact
 from jamcert.md import MDEngine
 from jamcert.md import generate as G
@@ -27,8 +29,6 @@ START_FRACTION = 0.9
 #: Fast growth (κ = g D / v_th) traps the mobile ellipse before it wanders off.
 GROWTH_RATE = 0.1
 MAX_CYCLES = 4000
-#: Rank tolerance of the certifier for MD snapshots (σ_min(A)/σ_max up to ~2e-3 seen).
-RANK_RTOL = 1e-2
 
 
 def cage_engine(seed):
@@ -67,22 +67,19 @@ def main(max_seeds=20):
     print(f"seed {seed}: p = {comp['pressure']:.3g} after {comp['collisions']} collisions")
     print(f"contacts {contacts}, forces {np.round(forces, 4).tolist()}")
     print(f"|A f|/|f| = {stats['residual']:.2e}, corr(f, null(A)) = {stats['correlation']:.6f}")
-    try:
-        import jamcert
-
-        cert = jamcert.certify(packing, contact_tol=1e3 / TARGET_PRESSURE)
-        print(f"verdict (default rank tolerance): {cert.verdict} (order {cert.order}): "
-              f"{cert.reason}")
-        # Some MD snapshots' normals meet only to σ_min(A) ≈ 2e-3 (seen at p = 1e7 and 1e9
-        # alike); the self-stress is then a singular value of that size, not 0.
-        cert = jamcert.certify(packing, contact_tol=1e3 / TARGET_PRESSURE,
-                               rank_rtol=RANK_RTOL)
-    except (ImportError, AttributeError) as exc:  # certifier not available
-        print(f"certify unavailable: {exc}")
-        return packing, None
-    print(f"verdict (rank_rtol = {RANK_RTOL:g}): {cert.verdict} (order {cert.order}): "
+    cert = jamcert.certify(packing)
+    print(f"MD snapshot, default tolerances: {cert.verdict} (order {cert.order}): {cert.reason}")
+    # the snapshot's normals meet only to σ_min(A) ~ 1e-3; snap the mobile ellipse to the
+    # jamming point of its three contacts (the fixed ellipses keep their size and place)
+    snap = jamcert.snap_to_contact(packing, forces=forces)
+    print(f"snapped ({snap.method}, {snap.iterations} Newton steps): max |zeta| "
+          f"{snap.zeta_before:.2e} -> {snap.zeta_after:.1e}, size x {snap.scale:.9f}, "
+          f"move {snap.max_translation:.2e} semiaxes / {snap.max_rotation:.2e} rad, "
+          f"forces {np.round(snap.forces, 4).tolist()}")
+    cert = jamcert.certify(snap.packing, rigorous=True)
+    print(f"snapped packing: {cert.verdict} (order {cert.order}, evidence {cert.evidence}): "
           f"{cert.reason}")
-    return packing, cert
+    return snap.packing, cert
 
 
 if __name__ == "__main__":
