@@ -296,3 +296,20 @@ def test_method_validation():
         snap_to_contact(pk, method="bfgs")
     with pytest.raises(InvalidPackingError, match="sqp_max_iter"):
         snap_to_contact(pk, method="sqp", sqp_max_iter=0)
+
+
+@pytest.mark.slow
+def test_fig5_by_md_example_snaps_and_proves():
+    """examples/fig5_by_md.py: the MD snapshot (gaps ~1e-7) is snapped and then proved
+    jammed at second order, as Fig. 5 itself is."""
+    import os
+    import subprocess
+    import sys
+
+    root = os.path.join(os.path.dirname(__file__), os.pardir)
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join([os.path.join(root, "src"), env.get("PYTHONPATH", "")])
+    res = subprocess.run([sys.executable, os.path.join(root, "examples", "fig5_by_md.py")],
+                         capture_output=True, text=True, env=env, timeout=600)
+    assert res.returncode == 0, res.stderr
+    assert "snapped packing: jammed (order 2, evidence rigorous)" in res.stdout
