@@ -313,3 +313,28 @@ def test_fig5_by_md_example_snaps_and_proves():
                          capture_output=True, text=True, env=env, timeout=600)
     assert res.returncode == 0, res.stderr
     assert "snapped packing: jammed (order 2, evidence rigorous)" in res.stdout
+
+
+def test_cli_generate_snap_writes_the_snapped_packing(tmp_path, capsys):
+    """The same 30 disks with the default method: the SQP fallback drops the spurious
+    contact, and the written packing touches exactly and certifies with defaults."""
+    import argparse
+
+    from jamcert.io import load_packing
+    from jamcert.md.cli import add_generate_parser
+
+    ap = argparse.ArgumentParser()
+    add_generate_parser(ap.add_subparsers(dest="command"))
+    out = tmp_path / "p.json"
+    forces = tmp_path / "f.json"
+    args = ap.parse_args(["generate", "30", "--mixture", "binary", "--pressure", "1e4",
+                          "--seed", "3", "-o", str(out), "--quiet", "--snap",
+                          "--forces", str(forces)])
+    assert args.handler(args) == 0
+    assert "snapped (" in capsys.readouterr().out
+    pk = load_packing(out)
+    assert np.abs(exact_zeta(pk)).max() <= 1e-13
+    data = json.loads(forces.read_text())
+    assert data["stats"]["snap"]["zeta_after"] <= 1e-13
+    assert len(data["forces"]) == len(pk.contacts) and min(data["forces"]) > 0
+    assert certify(pk).verdict == "jammed"

@@ -86,6 +86,13 @@ def run_generate(args):
           f"p = {stats['pressure_final']:.3g}, Z = {stats['z_mean']:.3f}, "
           f"rattlers = {stats['n_rattlers']}, contacts = {len(contacts)}, "
           f"{stats['collisions']} collisions in {stats['wall_time']:.1f} s", file=sys.stdout)
+    if "snap" in summary:
+        sn = summary["snap"]
+        print(f"snapped ({sn['method']}): max |zeta| {sn['zeta_before']:.3g} -> "
+              f"{sn['zeta_after']:.3g}, sizes x {sn['scale']:.9g}, max move "
+              f"{sn['max_translation']:.3g} semiaxes / {sn['max_rotation']:.3g} rad, "
+              f"{len(sn['added'])} contact(s) added, {len(sn['dropped'])} dropped",
+              file=sys.stdout)
     return 0
 
 
