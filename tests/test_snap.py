@@ -338,3 +338,15 @@ def test_cli_generate_snap_writes_the_snapped_packing(tmp_path, capsys):
     assert data["stats"]["snap"]["zeta_after"] <= 1e-13
     assert len(data["forces"]) == len(pk.contacts) and min(data["forces"]) > 0
     assert certify(pk).verdict == "jammed"
+
+
+def test_summary_suggests_snapping_open_contacts(md_ellipses):
+    packing = md_ellipses[0]
+    cert = certify(packing)
+    assert cert.checks["contact_zeta_max"] > 1e-9
+    assert "note:" in cert.summary() and "--snap" in cert.summary()
+    snapped = certify(snap_to_contact(packing, forces=md_ellipses[2]).packing)
+    assert snapped.checks["contact_zeta_max"] <= 1e-13
+    assert "note:" not in snapped.summary()
+    assert "note:" not in certify(scene("fig5")).summary()
+    assert json.loads(cert.to_json())["checks"]["contact_zeta_max"] > 1e-9

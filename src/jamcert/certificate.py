@@ -33,6 +33,11 @@ def _plain(x):
     return x
 
 
+#: Largest |ζ| over the contacts above which the summary suggests snapping (exactly
+#: constructed packings touch to ~1e-15; MD packings at pressure p are open by ~1/p).
+OPEN_CONTACT_HINT = 1e-9
+
+
 @dataclass(frozen=True, eq=False)
 class Certificate:
     """Outcome of :func:`jamcert.certify`.
@@ -144,6 +149,11 @@ class Certificate:
             lines.append(f"self-stress: min {f.min():.4g}, max {f.max():.4g} (mean 1)")
         if self.unjamming_motion is not None:
             lines.append("unjamming motion: checked by moving the particles (see --json)")
+        gap = self.checks.get("contact_zeta_max")
+        if gap is not None and gap > OPEN_CONTACT_HINT and "snap" not in self.checks:
+            lines.append(f"note:      the contacts are open by up to zeta = {gap:.2g}; a packing "
+                         "at finite pressure (e.g. from MD) is better snapped first "
+                         "(--snap, jamcert.snap_to_contact; docs/snap.md)")
         t = sum(v for v in self.timings.values() if isinstance(v, (int, float)))
         lines.append(f"time:      {t:.3f} s")
         return "\n".join(lines)

@@ -137,6 +137,8 @@ def certify(
         rattler, keep = _rattlers_by_count(packing, net)
     run = _Run(packing, net, keep, solver, timings)
     run.rattler = rattler
+    # open "contacts" (a packing at finite pressure): the summary suggests snapping
+    run.checks["contact_zeta_max"] = float(np.abs(net.zeta).max()) if net.m else 0.0
     return _certify_backbone(run, rank_rtol=rank_rtol, rigorous=rigorous, k=k)
 
 
