@@ -193,18 +193,10 @@ def test_cli_certify_snap(tmp_path, capsys):
     assert "--snap" in capsys.readouterr().err
 
 
-def test_cli_generate_snap_keeps_the_md_state_when_snapping_fails(tmp_path, capsys,
-                                                                   monkeypatch):
-    """30 binary disks at p = 1e4 (seed 3) give an overconstrained network: Newton
-    stalls (the SQP fallback of method="auto" would snap it, so it is switched off here),
-    and `generate --snap` still writes the (expensive) MD result."""
+def generate_30_disks_snapped(tmp_path):
+    """`jamcert generate 30 ... --snap` (binary disks, p = 1e4, seed 3): the written
+    packing and the forces/stats JSON."""
     import argparse
-
-    import jamcert.snap
-
-    newton_only = jamcert.snap.snap_to_contact
-    monkeypatch.setattr(jamcert.snap, "snap_to_contact",
-                        lambda *a, **k: newton_only(*a, method="newton", **k))
 
     from jamcert.io import load_packing
     from jamcert.md.cli import add_generate_parser
@@ -217,10 +209,23 @@ def test_cli_generate_snap_keeps_the_md_state_when_snapping_fails(tmp_path, caps
                           "--seed", "3", "-o", str(out), "--quiet", "--snap",
                           "--forces", str(forces)])
     assert args.handler(args) == 0
+    return load_packing(out), json.loads(forces.read_text())
+
+
+def test_cli_generate_snap_keeps_the_md_state_when_snapping_fails(tmp_path, capsys,
+                                                                   monkeypatch):
+    """30 binary disks at p = 1e4 (seed 3) give an overconstrained network: Newton
+    stalls (the SQP fallback of method="auto" would snap it, so it is switched off here),
+    and `generate --snap` still writes the (expensive) MD result."""
+    import jamcert.snap
+
+    newton_only = jamcert.snap.snap_to_contact
+    monkeypatch.setattr(jamcert.snap, "snap_to_contact",
+                        lambda *a, **k: newton_only(*a, method="newton", **k))
+    pk, data = generate_30_disks_snapped(tmp_path)
     err = capsys.readouterr().err
     assert "not snapped" in err and "stalls" in err
-    pk = load_packing(out)
-    assert pk.contacts and "snap" not in json.loads(forces.read_text())["stats"]
+    assert pk.contacts and "snap" not in data["stats"]
     assert contact_network(pk).zeta.max() > 1e-8  # the MD state, gaps open
 
 
@@ -318,23 +323,9 @@ def test_fig5_by_md_example_snaps_and_proves():
 def test_cli_generate_snap_writes_the_snapped_packing(tmp_path, capsys):
     """The same 30 disks with the default method: the SQP fallback drops the spurious
     contact, and the written packing touches exactly and certifies with defaults."""
-    import argparse
-
-    from jamcert.io import load_packing
-    from jamcert.md.cli import add_generate_parser
-
-    ap = argparse.ArgumentParser()
-    add_generate_parser(ap.add_subparsers(dest="command"))
-    out = tmp_path / "p.json"
-    forces = tmp_path / "f.json"
-    args = ap.parse_args(["generate", "30", "--mixture", "binary", "--pressure", "1e4",
-                          "--seed", "3", "-o", str(out), "--quiet", "--snap",
-                          "--forces", str(forces)])
-    assert args.handler(args) == 0
+    pk, data = generate_30_disks_snapped(tmp_path)
     assert "snapped (" in capsys.readouterr().out
-    pk = load_packing(out)
     assert np.abs(exact_zeta(pk)).max() <= 1e-13
-    data = json.loads(forces.read_text())
     assert data["stats"]["snap"]["zeta_after"] <= 1e-13
     assert len(data["forces"]) == len(pk.contacts) and min(data["forces"]) > 0
     assert certify(pk).verdict == "jammed"
