@@ -28,10 +28,10 @@ from .packing import dof_model
 from .rigidity import assemble
 from .snap import MAX_STEP, SnapError, _newton_rounds, size_derivative
 
-#: SQP fallback (``method="sqp"``, or ``"auto"`` after Newton fails): at most this many
-#: QPs; pairs with ζ below SQP_NEAR (or 10 × the trust radius) enter each QP as
-#: constraints ζ_p + ∇ζ_pᵀ δQ + c_p δt ≥ 0; the trust radius starts at SQP_DELTA0 and
-#: never exceeds MAX_STEP (same units as MAX_STEP).
+#: Pairs with ζ below SQP_NEAR (or 10 × the trust radius) enter each QP as constraints
+#: ζ_p + ∇ζ_pᵀ δQ + c_p δt ≥ 0; the trust radius starts at SQP_DELTA0 and never exceeds
+#: MAX_STEP (same units as MAX_STEP).  The number of QPs is bounded by
+#: ``snap.SQP_MAX_ITER`` (``sqp_max_iter``).
 SQP_NEAR = 1e-2
 SQP_DELTA0 = 1e-2
 
