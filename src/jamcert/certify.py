@@ -142,18 +142,10 @@ def certify(
     return _certify_backbone(run, rank_rtol=rank_rtol, rigorous=rigorous, k=k)
 
 
-def _subnet(net, mask):
-    from dataclasses import replace
-
-    return replace(net, i=net.i[mask], j=net.j[mask], image=net.image[mask], zeta=net.zeta[mask],
-                   lam=net.lam[mask], gap=net.gap[mask], normal=net.normal[mask],
-                   point=net.point[mask])
-
-
 def _certificate(run, verdict, order, evidence, reason, *, f=None, motion=None, max_eig=None,
                  nulls=None, system=None, rigorous=None):
     p = run.packing
-    sub = _subnet(run.net, run.keep)
+    sub = run.net.select(run.keep)
     dof = run.dof if hasattr(run, "dof") else dof_model(p)
     if rigorous is None:
         rigorous = {"attempted": False, "message": "no proof attempted"}
@@ -194,7 +186,7 @@ def _witness(run, system, Qdot, Qddot, order, reason):
     exactly (motion.py).  Returns the per-particle motion of the first rounding that
     passes both the expansion (9) per contact and the exact-ζ motion check, else None.
     """
-    sub = _subnet(run.net, run.keep)
+    sub = run.net.select(run.keep)
     A = system.A
     for digits in SNAP_DIGITS:
         qd = _snap(Qdot, digits)
@@ -249,7 +241,7 @@ def _certify_backbone(run, *, rank_rtol, rigorous, k):
     # frozen rattlers are no reference frame: pin a centroid iff the input had no frozen particle
     run.dof = dof_model(bb, remove_global_translations=not p.frozen.any())
     mobile = (~bb.frozen).any()
-    sub = _subnet(run.net, run.keep)
+    sub = run.net.select(run.keep)
     if not mobile:
         rz = np.flatnonzero(run.rattler)
         if rz.size == 0:
@@ -594,7 +586,7 @@ def _prove(run, system, f, k):
     enclosure_note = ""
     if derivative_radii is not None:
         try:
-            A_rad, blocks_rad = derivative_radii(run.packing, _subnet(run.net, run.keep), system)
+            A_rad, blocks_rad = derivative_radii(run.packing, run.net.select(run.keep), system)
             radii = {"A_rad": A_rad, "blocks_rad": blocks_rad}
             enclosed = True
         except EnclosureError as exc:
@@ -624,7 +616,7 @@ def _rattler_witness(run, rattlers):
     mask = (run.net.i == i) | (run.net.j == i)
     run.keep = mask
     run.rattler = np.zeros(p.n, dtype=bool)
-    sub = _subnet(run.net, mask)
+    sub = run.net.select(mask)
     system = assemble(single, sub, run.dof)
     if sub.m == 0:
         qdot = np.zeros(run.dof.n_dof)

@@ -182,6 +182,15 @@ def size_derivative(packing: Packing, net: ContactNetwork, grow=None) -> np.ndar
     return -2.0 * s * ((1.0 - lam) * qa * grow[net.i] + lam * qb * grow[net.j])
 
 
+def move_and_grow(packing: Packing, local, dt, grow) -> Packing:
+    """``packing`` moved by the local coordinates ``local`` (exponential chart,
+    :func:`jamcert.motion.move`) with the semiaxes of ``grow`` scaled by e^dt."""
+    moved = move(packing, local)
+    semi = moved.semiaxes.copy()
+    semi[grow] *= np.exp(dt)
+    return moved.replace(semiaxes=semi)
+
+
 def initial_stress(A, c):
     """The approximate self-stress f minimising ‖A f‖ subject to cᵀ f = −1.
 
@@ -305,10 +314,7 @@ def _solve_network(packing, contact_list, f0, grow, tol, max_iter, amin):
                                 f"asked for {big:.3g} particle sizes/radians): the contact "
                                 "network is not close to a jamming point")
             mark = len(history)  # restart the stall count after a damped step
-        moved = move(current, local)
-        semi = moved.semiaxes.copy()
-        semi[grow] *= np.exp(dt)
-        current = moved.replace(semiaxes=semi, contacts=contact_list)
+        current = move_and_grow(current, local, dt, grow).replace(contacts=contact_list)
         total += local
         log_scale += dt
         f = f + df

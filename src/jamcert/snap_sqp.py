@@ -23,10 +23,9 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from .geometry.contacts import ContactNetwork, candidate_pairs, contact_network, pair_geometry
-from .motion import move
 from .packing import dof_model
 from .rigidity import assemble
-from .snap import MAX_STEP, SnapError, _newton_rounds, size_derivative
+from .snap import MAX_STEP, SnapError, _newton_rounds, move_and_grow, size_derivative
 
 #: Pairs with ζ below SQP_NEAR (or 10 × the trust radius) enter each QP as constraints
 #: ζ_p + ∇ζ_pᵀ δQ + c_p δt ≥ 0; the trust radius starts at SQP_DELTA0 and never exceeds
@@ -78,14 +77,6 @@ def _all_pairs(packing):
     return _pairs_network(packing, i[keep], j[keep], img[keep])
 
 
-def _select(net, keys):
-    """Sub-network of the pairs with index array ``keys``."""
-    return ContactNetwork(i=net.i[keys], j=net.j[keys], image=net.image[keys],
-                          zeta=net.zeta[keys], lam=net.lam[keys], gap=net.gap[keys],
-                          normal=net.normal[keys], point=net.point[keys], near={}, tol=0.0,
-                          gap_tol=None)
-
-
 def _restore(packing, grow, net):
     """Shrink the growing particles until no pair overlaps: (packing, log-size change, net).
 
@@ -104,7 +95,7 @@ def _restore(packing, grow, net):
             s = 0.5 * float(np.log1p(net.zeta[bad & both].min()))
         one = bad & ~both
         if one.any():
-            c = size_derivative(packing, _select(net, np.flatnonzero(one)), grow)
+            c = size_derivative(packing, net.select(np.flatnonzero(one)), grow)
             s = min(s, float((net.zeta[one] / np.abs(c)).min()))
         s -= 4e-16  # land on the feasible side of rounding
         semi = packing.semiaxes.copy()
@@ -176,10 +167,7 @@ def _trial(current, dof, grow, amin, H, dQ, dt):
     local = dof.expand(dQ)
     step = max(np.abs(local[:, :d]).max() / amin, np.abs(local[:, d:]).max(), abs(dt))
     pred = dt + 0.5 * float(dQ @ (H @ dQ))
-    moved = move(current, local)
-    semi = moved.semiaxes.copy()
-    semi[grow] *= np.exp(dt)
-    moved = moved.replace(semiaxes=semi)
+    moved = move_and_grow(current, local, dt, grow)
     trial, s, trial_net = _restore(moved, grow, _all_pairs(moved))
     return trial, dt + s, pred, step, local, trial_net, s, moved
 
@@ -214,7 +202,7 @@ def sqp(packing, contact_list, f0, grow, tol, max_iter, amin, sqp_max_iter):
         sel = np.flatnonzero((allnet.zeta < max(SQP_NEAR, 10 * delta))
                              | np.array([pair_key(a, b, g) in fmap for a, b, g in
                                          zip(allnet.i, allnet.j, allnet.image)], dtype=bool))
-        net = _select(allnet, sel)
+        net = allnet.select(sel)
         keys = [pair_key(a, b, g) for a, b, g in zip(net.i, net.j, net.image)]
         system = assemble(current, net, dof)
         A = system.A.tocsc()

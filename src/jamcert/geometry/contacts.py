@@ -14,7 +14,7 @@ listing them.  Pairs of two frozen particles are dropped.
 from __future__ import annotations
 
 import itertools
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -66,6 +66,13 @@ class ContactNetwork:
     @property
     def m(self) -> int:
         return int(self.i.shape[0])
+
+    def select(self, keys) -> ContactNetwork:
+        """The sub-network of the contacts ``keys`` (index array or mask); ``near`` and
+        the tolerances are kept."""
+        return replace(self, i=self.i[keys], j=self.j[keys], image=self.image[keys],
+                       zeta=self.zeta[keys], lam=self.lam[keys], gap=self.gap[keys],
+                       normal=self.normal[keys], point=self.point[keys])
 
     def as_list(self):
         """Contacts as ``[[i, j, [n...]], ...]`` (the native JSON form)."""
