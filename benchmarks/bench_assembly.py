@@ -94,7 +94,7 @@ def timed(fn, *args, **kw):
 def run_stages(p, tol=None):
     """All stages on one packing; returns (timings dict, n_contacts, n_dof, nnz info)."""
     from jamcert.geometry.contacts import candidate_pairs, contact_network, pair_geometry
-    from jamcert.rigidity import assemble, pair_derivatives
+    from jamcert.rigidity.assembly import assemble, pair_derivatives
 
     tol = BENCH_TOL[p.dim] if tol is None else tol
     t = {}

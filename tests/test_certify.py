@@ -11,7 +11,7 @@ import jamcert
 from jamcert import Packing, certify
 from jamcert.geometry.pw import pw_contact
 from jamcert.scenes import SCENES, scene
-from jamcert.spectral import projected_stress, smallest_eigs_shift_invert
+from jamcert.rigidity.spectral import projected_stress, smallest_eigs_shift_invert
 
 #: ζ is evaluated to ~1e-16; a witness must keep every pair at ζ ≥ −ZETA_ROUNDOFF.
 ZETA_ROUNDOFF = 1e-13

@@ -21,7 +21,7 @@ from jamcert.errors import InvalidPackingError, OverlapError
 from jamcert.geometry.contacts import candidate_pairs, contact_network, pair_geometry
 from jamcert.geometry.pw import FLAG_OK, pw_contact, pw_derivatives
 from jamcert.packing import Packing, Shape, matrix_to_quaternion, symmetry_axis_index
-from jamcert.rigidity import assemble
+from jamcert.rigidity.assembly import assemble
 
 #: Deterministic hypothesis profile (scipy's conftest style), applied per test.
 HYP = settings(derandomize=True, max_examples=8, deadline=None, database=None)

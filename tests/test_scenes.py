@@ -15,7 +15,7 @@ from scipy.optimize import minimize
 from jamcert import scenes
 from jamcert.geometry.contacts import contact_network
 from jamcert.geometry.pw import pw_contact
-from jamcert.rigidity import assemble
+from jamcert.rigidity.assembly import assemble
 
 #: Listed contacts must be exact to rounding; the constructions reach ~4e-16.
 CONTACT_ZETA_TOL = 1e-12

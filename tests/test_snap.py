@@ -12,7 +12,7 @@ from jamcert.geometry.contacts import contact_network
 from jamcert.geometry.pw import pw_contact
 from jamcert.io import save_packing
 from jamcert.packing import Packing, dof_model
-from jamcert.rigidity import assemble
+from jamcert.rigidity.assembly import assemble
 from jamcert.scenes import scene
 from jamcert.snap import SnapError, size_derivative, snap_to_contact
 

@@ -6,7 +6,7 @@ import scipy.sparse as sp
 
 from jamcert import certify
 from jamcert.scenes import scene
-from jamcert.spectral import (
+from jamcert.rigidity.spectral import (
     ldl_inertia,
     null_spaces,
     numerical_rank,

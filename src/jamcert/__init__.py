@@ -19,7 +19,7 @@ from .errors import InvalidPackingError, JamcertError, OverlapError, SolverError
 from .geometry.contacts import ContactNetwork, contact_network  # noqa: E402
 from .io import load_packing, save_packing  # noqa: E402
 from .packing import DOFModel, Packing, Shape, dof_model  # noqa: E402
-from .rigidity import RigidSystem, assemble  # noqa: E402
+from .rigidity.assembly import RigidSystem, assemble  # noqa: E402
 from .snap import SnapError, SnapResult, snap_to_contact  # noqa: E402
 
 __version__ = "0.1.0"

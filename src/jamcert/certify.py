@@ -24,8 +24,8 @@ from .certificate import Certificate
 from .geometry.contacts import DEFAULT_CONTACT_TOL, contact_network
 from .motion import check_motion
 from .packing import Packing, dof_model
-from .rigidity import assemble
-from .spectral import MIN_GAP, RANK_RTOL, null_spaces, projected_stress, sparse_self_stresses
+from .rigidity.assembly import assemble
+from .rigidity.spectral import MIN_GAP, RANK_RTOL, null_spaces, projected_stress, sparse_self_stresses
 
 #: Relative size (to max |eig|, and to ‖H‖) below which an eigenvalue of H_V counts as 0.
 EIG_RTOL = 1e-9
@@ -114,7 +114,7 @@ def certify(
     rank_rtol : float, optional
         Singular values of A below rank_rtol·σ_max are zero.  Default (None): 1e-9, and a
         drop by ≥ 10³ between consecutive singular values below 10⁻³σ_max also ends the
-        range (`jamcert.spectral.numerical_rank`) — the approximate self-stress of a
+        range (`jamcert.rigidity.spectral.numerical_rank`) — the approximate self-stress of a
         packing from MD at finite pressure.
     k : float, optional
         Stiffness for H_k = k A Aᵀ − H in the rigorous proof (default: chosen to
@@ -393,7 +393,7 @@ HK_STIFFNESS = 1e6
 
 def _second_order_sparse(run, system, counts, f, rigorous, k):
     """Second order for large packings: the eigenvalues of H_k nearest a negative shift."""
-    from .spectral import ldl_inertia, smallest_eigs_shift_invert
+    from .rigidity.spectral import ldl_inertia, smallest_eigs_shift_invert
 
     A = system.A
     run.tic()

@@ -56,7 +56,7 @@ from .errors import InvalidPackingError
 from .geometry.contacts import ContactNetwork, contact_network
 from .motion import move
 from .packing import Packing, dof_model
-from .rigidity import assemble
+from .rigidity.assembly import assemble
 
 #: Converged when every contact has |ζ| ≤ tol and ‖A f‖ ≤ tol · ‖|A| |f|‖.
 SNAP_TOL = 1e-13

@@ -24,7 +24,7 @@ import scipy.sparse.linalg as spla
 
 from .geometry.contacts import ContactNetwork, candidate_pairs, contact_network, pair_geometry
 from .packing import dof_model
-from .rigidity import assemble
+from .rigidity.assembly import assemble
 from .snap import MAX_STEP, SnapError, _newton_rounds, move_and_grow, size_derivative
 
 #: Pairs with ζ below SQP_NEAR (or 10 × the trust radius) enter each QP as constraints

@@ -143,7 +143,7 @@ def self_stress_agreement(packing, forces):
     large for a dense SVD).
     """
     from ..geometry.contacts import contact_network
-    from ..rigidity import assemble
+    from ..rigidity.assembly import assemble
 
     net = contact_network(packing, tol=1.0, check_overlaps=False)
     A = assemble(packing, net).A

@@ -13,9 +13,9 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from .geometry.contacts import ContactNetwork
-from .geometry.pw import pw_derivatives_batch
-from .packing import DOFModel, Packing, dof_model
+from ..geometry.contacts import ContactNetwork
+from ..geometry.pw import pw_derivatives_batch
+from ..packing import DOFModel, Packing, dof_model
 
 
 @dataclass(frozen=True, eq=False)
