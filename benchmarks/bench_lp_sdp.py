@@ -1,4 +1,4 @@
-"""Benchmark jamcert.lp (LP (13)) and jamcert.sdp (pre-stress SDP); prints tables.
+"""Benchmark jamcert.opt.lp (LP (13)) and jamcert.opt.sdp (pre-stress SDP); prints tables.
 
 LP (13) of Donev et al. 2007 on packing-like rigidity matrices (a jittered
 triangular net of disks with a frozen boundary: N_f = 2 N_mobile, M ≈ 3 N),
@@ -21,8 +21,8 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from scipy.spatial import cKDTree
 
-from jamcert.lp import strict_self_stress
-from jamcert.sdp import prestress_stability
+from jamcert.opt.lp import strict_self_stress
+from jamcert.opt.sdp import prestress_stability
 
 
 def triangular_net(nx: int, ny: int, rng: np.random.Generator, jitter: float = 0.02):

@@ -1,4 +1,4 @@
-"""Tests of jamcert.lp: the LPs (10), (13), (14), (18), (21) of Donev et al. 2007.
+"""Tests of jamcert.opt.lp: the LPs (10), (13), (14), (18), (21) of Donev et al. 2007.
 
 Small rigidity matrices are built by hand from disks touching fixed disks:
 for mobile disk i at r_i touching disk j (radii R_i, R_j) the column is
@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from jamcert import lp
-from jamcert.lp import (
+from jamcert.opt import lp
+from jamcert.opt.lp import (
     active_contacts_under_load,
     flex_strict_on_contact,
     flex_strict_on_set,

@@ -1,4 +1,4 @@
-"""Tests of jamcert.sdp: pre-stress stability with several self-stresses (Section V.B)."""
+"""Tests of jamcert.opt.sdp: pre-stress stability with several self-stresses (Section V.B)."""
 
 from __future__ import annotations
 
@@ -7,8 +7,8 @@ import warnings
 import numpy as np
 import pytest
 
-from jamcert import sdp
-from jamcert.sdp import prestress_stability
+from jamcert.opt import sdp
+from jamcert.opt.sdp import prestress_stability
 
 
 def random_orthogonal(n, rng):

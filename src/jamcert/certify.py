@@ -216,7 +216,7 @@ def _witness(run, system, Qdot, Qddot, order, reason):
 
 def _first_order_flex(run, system, nulls, reason):
     """Not jammed at first order: find a strict flex (LP (14) on all contacts), check it."""
-    from . import lp  # cvxpy costs ~1 s to import: only when an LP is needed
+    from .opt import lp  # cvxpy costs ~1 s to import: only when an LP is needed
     A = system.A
     res = lp.flex_strict_on_set(A, np.ones(A.shape[1], dtype=bool), solver=run.solver)
     run.checks["lp14"] = {"status": res.status, "epsilon": res.epsilon, "message": res.message}
@@ -358,7 +358,7 @@ def _self_stress(run, system, counts, gap, sigma_max, zero_rtol):
         f = s * (m / s.sum())
         kind = "strict" if f.min() > STRESS_SIGN_RTOL * f.max() else "non_strict"
     else:
-        from . import lp
+        from .opt import lp
 
         run.tic()
         # f = S w removes the dependent rows of A f = 0, but with many stresses S is a large
@@ -482,7 +482,7 @@ def _second_order_witness(run, system, nulls, f, qdot, lmax):
     H_c ⪰ 0 (Section V.B.2), so q̈ = 0 is tried too: the contacts then either open at
     second order or are carried rigidly, which the motion check accepts.
     """
-    from . import lp
+    from .opt import lp
 
     HQ = system.quadratic_forms(qdot)
     run.tic()
@@ -508,7 +508,7 @@ def _second_order_witness(run, system, nulls, f, qdot, lmax):
 
 
 def _sdp(run, system, nulls, f_lp, lmax_lp, rigorous, k):
-    from . import sdp
+    from .opt import sdp
 
     S, V = nulls.S, nulls.V
     run.tic()
@@ -605,7 +605,7 @@ def _prove(run, system, f, k):
 
 def _rattler_witness(run, rattlers):
     """Every mobile particle is a rattler: move one along a strict flex of its contacts."""
-    from . import lp
+    from .opt import lp
     p = run.packing
     i = int(rattlers[0])
     frozen = np.ones(p.n, dtype=bool)

@@ -52,7 +52,7 @@ import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
 
-from jamcert.lp import InaccurateSolveWarning, SolverStats
+from jamcert.opt.lp import InaccurateSolveWarning, SolverStats
 
 __all__ = [
     "DIRECT_MAX_N",
