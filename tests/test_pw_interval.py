@@ -1,4 +1,4 @@
-"""Tests of the rigorous PW derivative enclosures (``jamcert.geometry.pw_interval``).
+"""Tests of the rigorous PW derivative enclosures (``jamcert.verify.pw_interval``).
 
 The reference (stumpy's ``naive_*`` pattern, STYLE.md) is an independent mpmath
 evaluation at ``MP_DPS`` digits: ζ = max_λ F(λ) by a secant iteration on F'(λ) with
@@ -23,7 +23,7 @@ import pytest
 
 import jamcert
 from jamcert.geometry.pw import pw_contact, pw_derivatives
-from jamcert.geometry.pw_interval import (
+from jamcert.verify.pw_interval import (
     _PIO2_1,
     _PIO2_2,
     _PIO2_3HI,
@@ -33,7 +33,7 @@ from jamcert.geometry.pw_interval import (
     iv_pair_derivatives,
 )
 from jamcert.packing import Packing, Shape, symmetry_axis_index
-from jamcert.rigidity_enclosure import (
+from jamcert.verify.geometry_enclosure import (
     derivative_enclosure,
     derivative_radii,
     exact_shape_matrices_3d,
@@ -483,7 +483,7 @@ def test_mismatched_spheroid_basis_is_refused():
     """A DOF basis that is not the exact R e_m of the quaternion must not get radii."""
     import dataclasses
 
-    from jamcert.rigidity_enclosure import EnclosureError
+    from jamcert.verify.geometry_enclosure import EnclosureError
 
     rng = np.random.default_rng(3)
     pk = random_pair(rng, 3, "spheroid", 1.0)

@@ -8,8 +8,8 @@ import pytest
 import scipy.sparse as sp
 
 from jamcert.verify import Proof, certified_lower_bound, prove_positive_definite
-from jamcert.verify._proof import _prepare, _RumpSparse
-from jamcert.verify._rump import (
+from jamcert.verify.proof import _prepare, _RumpSparse
+from jamcert.verify.rump import (
     ETA,
     UNIT_ROUNDOFF,
     backward_error_bound,
@@ -156,7 +156,7 @@ def test_compiled_kernels_match_their_python_source():
     """Guards against stale numba caches: cache=True only checks the defining file's
     timestamp, so an edit to _interval.py does not invalidate cached _rump kernels
     that inlined it (seen during development).  Compiled == interpreted here."""
-    from jamcert.verify import _interval as iv
+    from jamcert.verify import interval as iv
 
     xs = [1.0, 0.1, 2.0**-52, 3.0, 1e-310, 7e300, -0.3]
     for x in xs:
@@ -173,7 +173,7 @@ def test_compiled_kernels_match_their_python_source():
 def test_rump_retry_when_the_a_priori_shift_is_too_small(monkeypatch):
     """With c below the error bound the first factorisation cannot certify; the single
     retry at the a-posteriori bound must then prove (and never claim more)."""
-    from jamcert.verify import _proof
+    from jamcert.verify import proof as _proof
 
     H, lam = grid_stiffness(15)
     monkeypatch.setattr(_proof, "RUMP_SHIFT_FACTOR", 0.25)

@@ -21,7 +21,7 @@ from jamcert.verify import (
     interval_sqrt,
     interval_sub,
 )
-from jamcert.verify._interval import iadd, idiv, imul, isqr, isqrt, isub
+from jamcert.verify.interval import iadd, idiv, imul, isqr, isqrt, isub
 
 # Deterministic hypothesis profile (scipy's conftest style): same examples every run.
 DET = settings(derandomize=True, max_examples=200, deadline=None)

@@ -15,9 +15,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from jamcert.verify import certified_lower_bound, prove_positive_definite
-from jamcert.verify._cholesky import dense_interval_cholesky
-from jamcert.verify._interval import midrad_to_lohi
-from jamcert.verify._proof import _ICSparse, _prepare
+from jamcert.verify.cholesky import dense_interval_cholesky
+from jamcert.verify.interval import midrad_to_lohi
+from jamcert.verify.proof import _ICSparse, _prepare
 
 DET = settings(derandomize=True, max_examples=40, deadline=None)
 METHODS = ("rump", "interval_cholesky")
@@ -244,7 +244,7 @@ def _fooling_matrices():
 
 def test_rigorous_methods_are_not_fooled_where_float_cholesky_is():
     """Float Cholesky 'succeeds' on these indefinite matrices; the proofs must not."""
-    from jamcert.verify._proof import _RumpDense, _RumpSparse
+    from jamcert.verify.proof import _RumpDense, _RumpSparse
 
     mats = _fooling_matrices()
     assert len(mats) >= 3, "test has no teeth: no fooling matrix found"

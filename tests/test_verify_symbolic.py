@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from jamcert.verify._cholesky import symbolic
+from jamcert.verify.cholesky import symbolic
 
 
 def naive_pattern(S):

@@ -580,7 +580,7 @@ def _prove(run, system, f, k):
     radii = {}
     enclosed = False
     try:
-        from .rigidity_enclosure import EnclosureError, derivative_radii
+        from .verify.geometry_enclosure import EnclosureError, derivative_radii
     except ImportError:
         derivative_radii = None
     enclosure_note = ""

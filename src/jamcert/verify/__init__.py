@@ -7,7 +7,7 @@ H_k = k A A^T - H(f) used by the second-order jamming test of Donev et al. (2007
 See docs/verify.md.
 """
 
-from ._enclosure import (
+from .matrix_enclosure import (
     DEFAULT_K_GRID,
     PAPER_K,
     KChoice,
@@ -17,7 +17,7 @@ from ._enclosure import (
     prove_jammed,
     reference_stiffness,
 )
-from ._interval import (
+from .interval import (
     check_interval,
     interval_add,
     interval_div,
@@ -26,7 +26,7 @@ from ._interval import (
     interval_sqrt,
     interval_sub,
 )
-from ._proof import Proof, certified_lower_bound, prove_positive_definite
+from .proof import Proof, certified_lower_bound, prove_positive_definite
 
 __all__ = [
     "Proof",

@@ -48,7 +48,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from ._interval import add_down, add_up, div_up, mul_up
+from .interval import add_down, add_up, div_up, mul_up
 
 # Unit roundoff of binary64 in rounding to nearest (IEEE 754-2008).
 UNIT_ROUNDOFF = 2.0**-53

@@ -18,8 +18,8 @@ import numba
 import numpy as np
 import scipy.sparse as sp
 
-from ._interval import iadd, imul, isub, lohi_to_midrad, midrad_to_lohi
-from ._proof import BISECTION_RTOL, Proof, certified_lower_bound, prove_positive_definite
+from .interval import iadd, imul, isub, lohi_to_midrad, midrad_to_lohi
+from .proof import BISECTION_RTOL, Proof, certified_lower_bound, prove_positive_definite
 
 __all__ = [
     "enclose_stress_matrix",

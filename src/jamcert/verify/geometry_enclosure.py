@@ -6,7 +6,7 @@ the exact maximiser λ\\* of the exact stored geometry, projected on the exact D
 — lie in ``[float ± radius]``.  Pass them to
 :func:`jamcert.verify.prove_jammed` (``A_rad=..., blocks_rad=...``) so that the proof
 covers H_k = k A Aᵀ − H(f) of the stored packing, not only the rounded matrices.
-The method is in :mod:`jamcert.geometry.pw_interval` and ``docs/verify_geometry.md``.
+The method is in :mod:`jamcert.verify.pw_interval` and ``docs/verify_geometry.md``.
 """
 
 from __future__ import annotations
@@ -17,8 +17,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from .errors import JamcertError
-from .geometry.pw_interval import (
+from ..errors import JamcertError
+from .pw_interval import (
     IV_LAMBDA_FLOAT,
     IV_NAN,
     IV_NEWTON,
@@ -30,7 +30,7 @@ from .geometry.pw_interval import (
     reduced_enclosure_batch,
     sum_radii_sorted,
 )
-from .packing import Shape, symmetry_axis_index
+from ..packing import Shape, symmetry_axis_index
 
 __all__ = ["DerivativeEnclosure", "derivative_enclosure", "derivative_radii", "EnclosureError"]
 
@@ -144,7 +144,7 @@ def interval_inputs(packing):
     """Interval rotations (N, d, d, 2) and shape matrices X⁻¹ (N, d, d, 2) of ``packing``.
 
     3D shape matrices come from :func:`exact_shape_matrices_3d` (≤ 2 ulp); 2D ones from
-    the interval cos/sin of :func:`jamcert.geometry.pw_interval.iv_cos_sin`.
+    the interval cos/sin of :func:`jamcert.verify.pw_interval.iv_cos_sin`.
     """
     ori = np.ascontiguousarray(packing.orientations, dtype=np.float64)
     if packing.dim == 2:

@@ -16,7 +16,7 @@ import numpy as np
 import scipy.linalg.lapack as lapack
 import scipy.sparse as sp
 
-from ._cholesky import (
+from .cholesky import (
     STATUS_NONFINITE,
     STATUS_PROVED,
     dense_interval_cholesky,
@@ -24,8 +24,8 @@ from ._cholesky import (
     sparse_interval_cholesky,
     symbolic,
 )
-from ._interval import interval_sub, midrad_to_lohi
-from ._rump import (
+from .interval import interval_sub, midrad_to_lohi
+from .rump import (
     abs_row_sum_max,
     backward_error_bound,
     certified_sigma,
@@ -461,7 +461,7 @@ def prove_positive_definite(
         Entrywise radius (exactly symmetric).  Default: zero (H_mid is exact).
     method : {"rump", "interval_cholesky", "both"}
         ``"rump"``: Rump's shifted floating-point Cholesky (LAPACK dense, CHOLMOD
-        sparse), see :mod:`jamcert.verify._rump` for the theorem.
+        sparse), see :mod:`jamcert.verify.rump` for the theorem.
         ``"interval_cholesky"``: Alefeld-Mayer interval Cholesky (dense, or sparse
         along an AMD ordering).  ``"both"``: run both; proved if either proves.
     sparse : bool, optional

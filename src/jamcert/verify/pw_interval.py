@@ -34,7 +34,7 @@ G = Y⁻¹, n = G r, F(λ) = λ(1−λ) rᵀGr − 1).
    intervals (selections are exact; spheroid rotation columns are columns of the exact R).
 
 Every kernel is pure (numba, ``cache=True``, never fastmath) and reports failure by a
-flag.  Arithmetic is :mod:`jamcert.verify._interval` (outward rounding by error-free
+flag.  Arithmetic is :mod:`jamcert.verify.interval` (outward rounding by error-free
 transformations in round-to-nearest; no change of rounding mode).
 """
 
@@ -44,10 +44,10 @@ from math import factorial
 import numba as nb
 import numpy as np
 
-from ..verify import _interval as _iv
-from ..verify._interval import add_down, add_up, mul_up
-from .pw import FLAG_OK, pw_lambda
-from .pw import _inv_sym as _inv_sym_float
+from . import interval as _iv
+from .interval import add_down, add_up, mul_up
+from ..geometry.pw import FLAG_OK, pw_lambda
+from ..geometry.pw import _inv_sym as _inv_sym_float
 
 _jit = nb.njit(cache=True, nogil=True)
 

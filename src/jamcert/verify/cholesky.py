@@ -28,7 +28,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from ._interval import iadd, idiv, imul, isqr, isqrt, isub
+from .interval import iadd, idiv, imul, isqr, isqrt, isub
 
 STATUS_PROVED = 0
 STATUS_PIVOT = 1
