@@ -21,7 +21,7 @@ from jamcert import plot, scenes
 
 certify = getattr(jamcert, "certify", None)
 if not callable(certify):  # until the package root exports it
-    from jamcert.certify import certify
+    from jamcert.pipeline.certify import certify
 
 
 def report(name, packing, point):

@@ -30,7 +30,7 @@ from jamcert import plot, scenes
 
 certify = getattr(jamcert, "certify", None)
 if not callable(certify):  # until the package root exports it
-    from jamcert.certify import certify
+    from jamcert.pipeline.certify import certify
 
 
 def max_eig_hv(system, V, f):

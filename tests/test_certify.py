@@ -200,7 +200,7 @@ def test_all_frozen_and_empty():
 @pytest.mark.parametrize("name", list(SCENES))
 def test_sparse_route_agrees_with_dense(certificates, name, monkeypatch):
     """The large-packing route (AᵀA shift-invert, H_k inertia) gives the dense verdict."""
-    C = importlib.import_module("jamcert.certify")  # the module, not the function
+    C = importlib.import_module("jamcert.pipeline.certify")
     monkeypatch.setattr(C, "DENSE_DOF_LIMIT", 0)
     monkeypatch.setattr(C, "SPARSE_FIRST_DOF", 0)
     cert = certify(scene(name))

@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from jamcert import certify
+from jamcert.pipeline import certify
 from jamcert.cli import main
 from jamcert.errors import InvalidPackingError
 from jamcert.geometry.contacts import contact_network

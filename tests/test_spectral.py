@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from jamcert import certify
+from jamcert.pipeline import certify
 from jamcert.scenes import scene
 from jamcert.rigidity.spectral import (
     ldl_inertia,

@@ -13,8 +13,8 @@ import sys as _sys
 if "numba" not in _sys.modules:
     _os.environ.setdefault("NUMBA_OPT", "1")
 
-from .certificate import Certificate  # noqa: E402
-from .certify import certify  # noqa: E402
+from .pipeline.certificate import Certificate  # noqa: E402
+from .pipeline.certify import certify  # noqa: E402
 from .errors import InvalidPackingError, JamcertError, OverlapError, SolverError  # noqa: E402
 from .geometry.contacts import ContactNetwork, contact_network  # noqa: E402
 from .io import load_packing, save_packing  # noqa: E402

@@ -66,7 +66,7 @@ def _cmd_scenes(args):
 
 
 def _cmd_certify(args):
-    from .certify import certify
+    from .pipeline.certify import certify
     from .geometry.contacts import DEFAULT_CONTACT_TOL
 
     if args.scene:

@@ -54,7 +54,7 @@ import scipy.sparse.linalg as spla
 
 from .errors import InvalidPackingError
 from .geometry.contacts import ContactNetwork, contact_network
-from .motion import move
+from .pipeline.witness import move
 from .packing import Packing, dof_model
 from .rigidity.assembly import assemble
 
@@ -184,7 +184,7 @@ def size_derivative(packing: Packing, net: ContactNetwork, grow=None) -> np.ndar
 
 def move_and_grow(packing: Packing, local, dt, grow) -> Packing:
     """``packing`` moved by the local coordinates ``local`` (exponential chart,
-    :func:`jamcert.motion.move`) with the semiaxes of ``grow`` scaled by e^dt."""
+    :func:`jamcert.pipeline.witness.move`) with the semiaxes of ``grow`` scaled by e^dt."""
     moved = move(packing, local)
     semi = moved.semiaxes.copy()
     semi[grow] *= np.exp(dt)

@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .io.atomic import atomic_write
+from ..io.atomic import atomic_write
 
 FORMAT = "jamcert.certificate"
 VERSION = 1

@@ -11,8 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .geometry.contacts import candidate_pairs, pair_geometry
-from .packing import DOFModel, Packing, matrix_to_quaternion
+from ..geometry.contacts import candidate_pairs, pair_geometry
+from ..packing import DOFModel, Packing, matrix_to_quaternion
 
 #: Path parameters at which a witness is checked, relative to a motion normalised so
 #: that its largest displacement is one particle size (translations) or one radian.

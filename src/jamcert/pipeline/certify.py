@@ -21,11 +21,11 @@ import numpy as np
 import scipy.sparse.linalg as spla
 
 from .certificate import Certificate
-from .geometry.contacts import DEFAULT_CONTACT_TOL, contact_network
-from .motion import check_motion
-from .packing import Packing, dof_model
-from .rigidity.assembly import assemble
-from .rigidity.spectral import MIN_GAP, RANK_RTOL, null_spaces, projected_stress, sparse_self_stresses
+from ..geometry.contacts import DEFAULT_CONTACT_TOL, contact_network
+from .witness import check_motion
+from ..packing import Packing, dof_model
+from ..rigidity.assembly import assemble
+from ..rigidity.spectral import MIN_GAP, RANK_RTOL, null_spaces, projected_stress, sparse_self_stresses
 
 #: Relative size (to max |eig|, and to ‖H‖) below which an eigenvalue of H_V counts as 0.
 EIG_RTOL = 1e-9
@@ -216,7 +216,7 @@ def _witness(run, system, Qdot, Qddot, order, reason):
 
 def _first_order_flex(run, system, nulls, reason):
     """Not jammed at first order: find a strict flex (LP (14) on all contacts), check it."""
-    from .opt import lp  # cvxpy costs ~1 s to import: only when an LP is needed
+    from ..opt import lp  # cvxpy costs ~1 s to import: only when an LP is needed
     A = system.A
     res = lp.flex_strict_on_set(A, np.ones(A.shape[1], dtype=bool), solver=run.solver)
     run.checks["lp14"] = {"status": res.status, "epsilon": res.epsilon, "message": res.message}
@@ -358,7 +358,7 @@ def _self_stress(run, system, counts, gap, sigma_max, zero_rtol):
         f = s * (m / s.sum())
         kind = "strict" if f.min() > STRESS_SIGN_RTOL * f.max() else "non_strict"
     else:
-        from .opt import lp
+        from ..opt import lp
 
         run.tic()
         # f = S w removes the dependent rows of A f = 0, but with many stresses S is a large
@@ -393,7 +393,7 @@ HK_STIFFNESS = 1e6
 
 def _second_order_sparse(run, system, counts, f, rigorous, k):
     """Second order for large packings: the eigenvalues of H_k nearest a negative shift."""
-    from .rigidity.spectral import ldl_inertia, smallest_eigs_shift_invert
+    from ..rigidity.spectral import ldl_inertia, smallest_eigs_shift_invert
 
     A = system.A
     run.tic()
@@ -469,7 +469,7 @@ def _second_order(run, system, nulls, f, rigorous, k):
 
 
 def _spheres_only(run):
-    from .packing import Shape
+    from ..packing import Shape
 
     mob = ~run.packing.frozen
     return bool(np.all(np.isin(run.packing.shapes[mob], (Shape.DISK, Shape.SPHERE))))
@@ -482,7 +482,7 @@ def _second_order_witness(run, system, nulls, f, qdot, lmax):
     H_c ⪰ 0 (Section V.B.2), so q̈ = 0 is tried too: the contacts then either open at
     second order or are carried rigidly, which the motion check accepts.
     """
-    from .opt import lp
+    from ..opt import lp
 
     HQ = system.quadratic_forms(qdot)
     run.tic()
@@ -508,7 +508,7 @@ def _second_order_witness(run, system, nulls, f, qdot, lmax):
 
 
 def _sdp(run, system, nulls, f_lp, lmax_lp, rigorous, k):
-    from .opt import sdp
+    from ..opt import sdp
 
     S, V = nulls.S, nulls.V
     run.tic()
@@ -573,14 +573,14 @@ def _prove(run, system, f, k):
     rigorous radii of A and of the Hessian blocks (interval Newton on λ*, interval
     evaluation of the derivative formulas) go into Rump's test / interval Cholesky."""
     try:
-        from .verify import prove_jammed
+        from ..verify import prove_jammed
     except ImportError:
         return {"attempted": False, "proved": False,
                 "message": "the rigorous verification module is not available"}
     radii = {}
     enclosed = False
     try:
-        from .verify.geometry_enclosure import EnclosureError, derivative_radii
+        from ..verify.geometry_enclosure import EnclosureError, derivative_radii
     except ImportError:
         derivative_radii = None
     enclosure_note = ""
@@ -605,7 +605,7 @@ def _prove(run, system, f, k):
 
 def _rattler_witness(run, rattlers):
     """Every mobile particle is a rattler: move one along a strict flex of its contacts."""
-    from .opt import lp
+    from ..opt import lp
     p = run.packing
     i = int(rattlers[0])
     frozen = np.ones(p.n, dtype=bool)
