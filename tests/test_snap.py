@@ -267,7 +267,7 @@ def test_sqp_recovers_where_newton_fails():
 def test_sqp_iterates_never_overlap(md_ellipses, monkeypatch):
     """Every trial point the SQP keeps is overlap-free for every candidate pair (exact ζ),
     and on a packing Newton snaps, the SQP reaches the same jamming point."""
-    import jamcert.snap_sqp as snap
+    import jamcert.snap.sqp as snap
     from jamcert.geometry.contacts import candidate_pairs, pair_geometry
 
     def min_zeta(pk):

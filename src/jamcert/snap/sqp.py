@@ -22,10 +22,10 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from .geometry.contacts import ContactNetwork, candidate_pairs, contact_network, pair_geometry
-from .packing import dof_model
-from .rigidity.assembly import assemble
-from .snap import MAX_STEP, SnapError, _newton_rounds, move_and_grow, size_derivative
+from ..geometry.contacts import ContactNetwork, candidate_pairs, contact_network, pair_geometry
+from ..packing import dof_model
+from ..rigidity.assembly import assemble
+from . import MAX_STEP, SnapError, _newton_rounds, move_and_grow, size_derivative
 
 #: Pairs with ζ below SQP_NEAR (or 10 × the trust radius) enter each QP as constraints
 #: ζ_p + ∇ζ_pᵀ δQ + c_p δt ≥ 0; the trust radius starts at SQP_DELTA0 and never exceeds

@@ -41,7 +41,7 @@ displacements, O(1/p)); a certificate of it says nothing rigorous about the unsn
 one.  Contacts whose multiplier comes out negative are dropped (they would open on
 further compression) and non-contacts that would overlap are added, up to
 ``MAX_ROUNDS`` times (an active-set loop).  When Newton fails, ``method="auto"`` falls
-back to the overlap-free SQP of :mod:`jamcert.snap_sqp`.
+back to the overlap-free SQP of :mod:`jamcert.snap.sqp`.
 """
 
 from __future__ import annotations
@@ -52,11 +52,11 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from .errors import InvalidPackingError
-from .geometry.contacts import ContactNetwork, contact_network
-from .pipeline.witness import move
-from .packing import Packing, dof_model
-from .rigidity.assembly import assemble
+from ..errors import InvalidPackingError
+from ..geometry.contacts import ContactNetwork, contact_network
+from ..pipeline.witness import move
+from ..packing import Packing, dof_model
+from ..rigidity.assembly import assemble
 
 #: Converged when every contact has |ζ| ≤ tol and ‖A f‖ ≤ tol · ‖|A| |f|‖.
 SNAP_TOL = 1e-13
@@ -84,7 +84,7 @@ MAX_STEP = 0.05
 MAX_DAMPED = 10
 
 #: Most QPs of the SQP fallback (``method="sqp"``, or ``"auto"`` after Newton fails;
-#: :mod:`jamcert.snap_sqp`).
+#: :mod:`jamcert.snap.sqp`).
 SQP_MAX_ITER = 200
 
 METHODS = ("auto", "newton", "sqp")
@@ -420,7 +420,7 @@ def snap_to_contact(packing: Packing, *, contacts=None, forces=None, tol: float 
     OverlapError
         The input already overlaps.
     """
-    from . import snap_sqp  # the fallback imports this module's Newton parts
+    from . import sqp as snap_sqp  # the fallback imports this module's Newton parts
 
     if method not in METHODS:
         raise InvalidPackingError(f"snap_to_contact: method must be one of {METHODS} "
