@@ -5,13 +5,12 @@ import json
 
 import numpy as np
 import pytest
-import scipy.linalg as sla
+from naive import naive_min_zeta, naive_move
 
 import jamcert
 from jamcert import Packing, certify
-from jamcert.geometry.pw import pw_contact
-from jamcert.scenes import SCENES, scene
 from jamcert.rigidity.spectral import projected_stress, smallest_eigs_shift_invert
+from jamcert.scenes import SCENES, scene
 
 #: ζ is evaluated to ~1e-16; a witness must keep every pair at ζ ≥ −ZETA_ROUNDOFF.
 ZETA_ROUNDOFF = 1e-13
@@ -19,42 +18,6 @@ ZETA_ROUNDOFF = 1e-13
 REQUIRED_KEYS = {"verdict", "order", "evidence", "reason", "n_particles", "n_dof", "n_contacts",
                  "n_stresses", "n_floppy", "contacts", "self_stress", "unjamming_motion",
                  "max_eig_HV", "rattlers", "rigorous", "timings"}
-
-
-def _skew(v):
-    return np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
-
-
-def _brute_min_zeta(p, skip_frozen_pairs=True):
-    """min ζ over all pairs and nearby periodic images, by brute force (no k-d tree)."""
-    P = p.shape_matrices_inv()
-    imgs = [np.zeros(p.dim)]
-    if p.periodic:
-        imgs = [np.array(n) - 1 for n in np.ndindex(*(3,) * p.dim)]
-    out = np.inf
-    for i in range(p.n):
-        for j in range(i, p.n):
-            if skip_frozen_pairs and p.frozen[i] and p.frozen[j]:
-                continue
-            for n in imgs:
-                if i == j and not np.any(n):
-                    continue
-                rb = p.centers[j] + (n @ p.box if p.periodic else 0.0)
-                if np.linalg.norm(rb - p.centers[i]) > 2.5 * (p.bounding_radii[i] + p.bounding_radii[j]):
-                    continue
-                out = min(out, pw_contact(p.centers[i], P[i], rb, P[j], -1.0)[0])
-    return out
-
-
-def _move(p, local):
-    d = p.dim
-    if d == 2:
-        return p.replace(centers=p.centers + local[:, :2], orientations=p.orientations + local[:, 2],
-                         contacts=None)
-    R = p.rotations
-    Rn = np.array([sla.expm(_skew(local[i, 3:])) @ R[i] for i in range(p.n)])
-    return p.replace(centers=p.centers + local[:, :3],
-                     orientations=jamcert.packing.matrix_to_quaternion(Rn), contacts=None)
 
 
 @pytest.fixture(scope="module")
@@ -88,8 +51,8 @@ def test_witness_unjams_by_brute_force(certificates, name):
     assert np.all(v[p.frozen] == 0) and np.all(a[p.frozen] == 0)
     scale = np.abs(v).max()
     for t in (1e-2 / scale, 1e-3 / scale):
-        moved = _move(p, v * t + 0.5 * a * t * t)
-        assert _brute_min_zeta(moved) >= -ZETA_ROUNDOFF
+        moved = naive_move(p, v * t + 0.5 * a * t * t)
+        assert naive_min_zeta(moved) >= -ZETA_ROUNDOFF
 
 
 def test_jammed_scene_has_no_motion_along_floppy_mode(certificates):
@@ -101,8 +64,8 @@ def test_jammed_scene_has_no_motion_along_floppy_mode(certificates):
     dof = cert.details["dof"]
     for sign in (1, -1):
         v = dof.expand(sign * V[:, 0])
-        moved = _move(p, 1e-3 * v / np.abs(v).max())
-        assert _brute_min_zeta(moved) < -1e-9
+        moved = naive_move(p, 1e-3 * v / np.abs(v).max())
+        assert naive_min_zeta(moved) < -1e-9
 
 
 def test_certificate_json(certificates):

@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from naive import naive_canonical, naive_pair_zetas
 from scipy.spatial.transform import Rotation
 
 from jamcert.errors import InvalidPackingError, OverlapError
@@ -107,29 +108,8 @@ def chain_packing(d, seed, n=5):
 
 
 # -------------------------------------------------------------------------- helpers
-def canonical(i, j, n):
-    n = tuple(int(v) for v in n)
-    if i > j or (i == j and n < tuple(-v for v in n)):
-        return (int(j), int(i), tuple(-v for v in n))
-    return (int(i), int(j), n)
-
-
 def brute_force_contacts(p, tol, reach=3):
-    P = p.shape_matrices_inv()
-    out = {}
-    images = list(itertools.product(range(-reach, reach + 1), repeat=p.dim)) if p.periodic else [(0,) * p.dim]
-    for i in range(p.n):
-        for j in range(i, p.n):
-            for n in images:
-                if i == j and not any(n):
-                    continue
-                key = canonical(i, j, n)
-                if key in out:
-                    continue
-                rB = p.centers[j] + (np.array(n) @ p.box if p.periodic else 0.0)
-                z = pw_contact(p.centers[i], P[i], rB, P[j], -1.0)[0]
-                out[key] = z
-    return {k: z for k, z in out.items() if z <= tol}
+    return {k: z for k, z in naive_pair_zetas(p, reach=reach).items() if z <= tol}
 
 
 def move(p, dof, Q, t):
@@ -188,7 +168,7 @@ def test_contacts_match_brute_force(d, box_size):
     n = 8 if d == 2 else 6
     p = random_packing(d, n, rng, box_size)
     net = contact_network(p, tol=BRUTE_TOL, check_overlaps=False, n_near=1000)
-    got = {canonical(a, b, m): z for a, b, m, z in zip(net.i, net.j, net.image, net.zeta, strict=True)}
+    got = {naive_canonical(a, b, m): z for a, b, m, z in zip(net.i, net.j, net.image, net.zeta, strict=True)}
     assert len(got) == net.m  # no duplicates
     # box_size 2.5 is smaller than the cutoff: many images of the same pair
     reach = 3 if box_size is None or box_size > 3 else 5
@@ -199,7 +179,7 @@ def test_contacts_match_brute_force(d, box_size):
         assert abs(got[k] - z) <= 1e-13 * (1 + abs(z))
     # near pairs: the closest non-contacts, sorted, never contacts themselves
     near = [
-        canonical(a, b, m) for a, b, m in zip(net.near["i"], net.near["j"], net.near["image"], strict=True)
+        naive_canonical(a, b, m) for a, b, m in zip(net.near["i"], net.near["j"], net.near["image"], strict=True)
     ]
     assert not set(near) & set(got)
     assert np.all(np.diff(net.near["zeta"]) >= 0) and np.all(net.near["zeta"] > BRUTE_TOL)
@@ -212,7 +192,7 @@ def test_candidates_are_superset_of_bounding_sphere_pairs(d):
     rng = np.random.default_rng(5 + d)
     p = random_packing(d, 10, rng, 4.0)
     ci, cj, cn = candidate_pairs(p, margin=0.25)
-    cand = {canonical(a, b, m) for a, b, m in zip(ci, cj, cn, strict=True)}
+    cand = {naive_canonical(a, b, m) for a, b, m in zip(ci, cj, cn, strict=True)}
     assert len(cand) == ci.size
     rad = p.bounding_radii
     for i in range(p.n):
@@ -222,7 +202,7 @@ def test_candidates_are_superset_of_bounding_sphere_pairs(d):
                     continue
                 dist = np.linalg.norm(p.centers[j] + np.array(n) @ p.box - p.centers[i])
                 within = dist <= 1.25 * (rad[i] + rad[j])
-                assert within == (canonical(i, j, n) in cand)
+                assert within == (naive_canonical(i, j, n) in cand)
 
 
 def test_overlap_and_coincident_errors():
@@ -282,13 +262,17 @@ def test_A_columns_are_projected_pair_gradients(d, seed):
     assert A.shape == (sys.dof.n_dof, net.m)
     np.testing.assert_array_equal(sys.zeta, net.zeta)
     np.testing.assert_allclose(A, dense_A_from_local(p, net, sys), rtol=0, atol=1e-14 * abs(A).max())
-    # and the local gradients are the kernel's
+    # and the local gradients are the single-pair kernel's.  The batch kernel is another
+    # compilation of the same formulas: LLVM may contract a·b + c into an FMA in one and not
+    # the other, and the host CPU decides which (issue 10), so the two agree to a few ulps
+    # of the block's scale, never bit for bit.  ~200 flops of a well-conditioned formula
+    # (λ* is a simple maximum) give ≤ 1e-13 relative; 1e-12 leaves a decade.
     P = p.shape_matrices_inv()
     for c in range(net.m):
         rB = p.centers[net.j[c]] + net.image[c] @ p.box
         z, lam, g, h, f = pw_derivatives(p.centers[net.i[c]], P[net.i[c]], rB, P[net.j[c]], -1.0)
-        np.testing.assert_array_equal(g, sys.grad_local[c])
-        np.testing.assert_array_equal(h, sys.hess_local[c])
+        np.testing.assert_allclose(sys.grad_local[c], g, rtol=0, atol=KERNEL_RTOL * np.abs(g).max())
+        np.testing.assert_allclose(sys.hess_local[c], h, rtol=0, atol=KERNEL_RTOL * np.abs(h).max())
 
 
 @pytest.mark.parametrize("d,seed", [(2, 2), (2, 3), (3, 2), (3, 3)])
@@ -459,11 +443,11 @@ def test_relabelling_invariance(seed, d, perm):
     inv = np.argsort(perm)
     q = Packing(dim=d, centers=p.centers[inv], semiaxes=p.semiaxes[inv], orientations=p.orientations[inv])
     net2, sys2 = system(q)
-    key2 = {canonical(a, b, m): c for c, (a, b, m) in enumerate(zip(net2.i, net2.j, net2.image, strict=True))}
+    key2 = {naive_canonical(a, b, m): c for c, (a, b, m) in enumerate(zip(net2.i, net2.j, net2.image, strict=True))}
     assert len(key2) == net.m
     A, A2 = sys.A.toarray(), sys2.A.toarray()
     for c in range(net.m):
-        c2 = key2[canonical(perm[net.i[c]], perm[net.j[c]], net.image[c])]
+        c2 = key2[naive_canonical(perm[net.i[c]], perm[net.j[c]], net.image[c])]
         assert abs(net2.zeta[c2] - net.zeta[c]) <= 1e-15
         for k in (net.i[c], net.j[c]):
             o, n = sys.dof.offsets[k], sys.dof.ndof[k]
@@ -472,7 +456,7 @@ def test_relabelling_invariance(seed, d, perm):
     f = np.random.default_rng(seed).uniform(0.5, 1.5, net.m)
     f2 = np.empty(net.m)
     for c in range(net.m):
-        f2[key2[canonical(perm[net.i[c]], perm[net.j[c]], net.image[c])]] = f[c]
+        f2[key2[naive_canonical(perm[net.i[c]], perm[net.j[c]], net.image[c])]] = f[c]
     # H permutes like A's rows: compare the spectra (a permutation similarity)
     ev = np.linalg.eigvalsh(sys.stress_matrix(f).toarray())
     ev2 = np.linalg.eigvalsh(sys2.stress_matrix(f2).toarray())

@@ -198,20 +198,31 @@ def test_zeta_matches_minimize_scalar(d):
             assert abs(lam[k] - res.x) <= 1e-6
 
 
+#: Two compilations of the same formulas agree to this (relative to the quantity's scale):
+#: ~200 flops of a well-conditioned formula give ≤ 1e-13; a decade of margin.
+KERNEL_RTOL = 1e-12
+
+
 def test_scalar_and_batch_kernels_agree():
     rng = np.random.default_rng(3)
     for d in (2, 3):
         rA, PA, rB, PB = make_pairs(d, 50, rng)
         zb, lb, nb, cb, gb, fb = pw_contact_batch(rA, PA, rB, PB)
         zd, ld, gd, hd, fd = pw_derivatives_batch(rA, PA, rB, PB)
+        # the batch kernels are other compilations of the same formulas: LLVM's FMA
+        # contraction depends on the host CPU, so they agree to a few ulps, not bit for bit
+        # (issue 10); flags must agree exactly
+        close = dict(rtol=KERNEL_RTOL, atol=KERNEL_RTOL)
         for k in range(50):
             z, lm, nrm, rc, g, f = pw_contact(rA[k], PA[k], rB[k], PB[k], -1.0)
-            assert (z, lm, f) == (zb[k], lb[k], fb[k])
+            assert f == fb[k]
+            np.testing.assert_allclose([zb[k], lb[k]], [z, lm], **close)
             z2, l2, gr, h, f2 = pw_derivatives(rA[k], PA[k], rB[k], PB[k], -1.0)
-            assert z2 == z and l2 == lm
-            np.testing.assert_array_equal(gr, gd[k])
-            np.testing.assert_array_equal(h, hd[k])
-        np.testing.assert_array_equal(zb, zd)
+            assert f2 == fd[k]
+            np.testing.assert_allclose([z2, l2], [z, lm], **close)
+            np.testing.assert_allclose(gd[k], gr, rtol=0, atol=KERNEL_RTOL * np.abs(gr).max())
+            np.testing.assert_allclose(hd[k], h, rtol=0, atol=KERNEL_RTOL * np.abs(h).max())
+        np.testing.assert_allclose(zd, zb, **close)
 
 
 def test_warm_start_gives_same_lambda():

@@ -10,6 +10,7 @@ import itertools
 
 import numpy as np
 import pytest
+from naive import naive_canonical, naive_pair_zetas
 from scipy.optimize import minimize
 
 from jamcert import scenes
@@ -51,28 +52,7 @@ def _spaces(p):
 
 def _all_pair_zetas(p):
     """ζ of every pair (and periodic image within one box) by direct PW evaluation."""
-    P = p.shape_matrices_inv()
-    d = p.dim
-    images = [np.zeros(d, int)]
-    if p.periodic:
-        images = [np.array(n) for n in itertools.product((-1, 0, 1), repeat=d)]
-    out = {}
-    for i in range(p.n):
-        for j in range(i, p.n):
-            for n in images:
-                if i == j and not n.any():
-                    continue
-                rB = p.centers[j] + (n @ p.box if p.periodic else 0.0)
-                if np.linalg.norm(rB - p.centers[i]) > 2.5 * p.bounding_radii.max():
-                    continue
-                z = pw_contact(p.centers[i], P[i], rB, P[j], -1.0)[0]
-                out[(i, j, tuple(int(v) for v in n))] = z
-    return out
-
-
-def _canon(i, j, n):
-    n = tuple(int(v) for v in n)
-    return (i, j, n) if i <= j else (j, i, tuple(-v for v in n))
+    return naive_pair_zetas(p, reach=1, cutoff=1.25 * 2.0)
 
 
 # ------------------------------------------------------------------ every scene
@@ -103,8 +83,8 @@ def test_listed_contacts_are_exact(name):
 def test_detected_network_is_the_listed_one(name):
     p = scenes.scene(name)
     det = contact_network(p.replace(contacts=None), tol=1e-9)
-    found = {_canon(a, b, n) for a, b, n in zip(det.i, det.j, det.image, strict=True)}
-    listed = {_canon(a, b, n) for a, b, n in p.contacts}
+    found = {naive_canonical(a, b, n) for a, b, n in zip(det.i, det.j, det.image, strict=True)}
+    listed = {naive_canonical(a, b, n) for a, b, n in p.contacts}
     assert found == listed
     # the closest non-contact is far from touching
     if det.near["zeta"].size:
@@ -115,7 +95,7 @@ def test_detected_network_is_the_listed_one(name):
 def test_no_pair_overlaps(name):
     """No pair at all — frozen ones included — overlaps; touching pairs are listed."""
     p = scenes.scene(name, **({"nx": 4, "ny": 4} if name == "rectangular_lattice" else {}))
-    listed = {_canon(a, b, n) for a, b, n in p.contacts}
+    listed = {naive_canonical(a, b, n) for a, b, n in p.contacts}
     for key, z in _all_pair_zetas(p).items():
         both_frozen = p.frozen[key[0]] and p.frozen[key[1]]
         if both_frozen:
