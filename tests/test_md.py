@@ -8,6 +8,7 @@ monodisperse spheres at φ_J ≈ 0.64, both isostatic (Z̄ = 2d after rattler re
 import numpy as np
 import pytest
 
+from jamcert.geometry.contacts import remove_rattlers
 from jamcert.md import MDEngine, generate_packing, network
 from jamcert.md import _kernels as K
 from jamcert.md import generate as G
@@ -127,7 +128,7 @@ def test_rattlers_recursive():
     # chain 0-1-2 hanging off a triangle 3-4-5 where each has 3 contacts
     ci = np.array([0, 1, 2, 3, 3, 4, 3, 4, 5])
     cj = np.array([1, 2, 3, 4, 5, 5, 6, 6, 6])
-    rat, keep = network.remove_rattlers(7, 2, ci, cj, np.zeros(7, bool))
+    rat, keep = remove_rattlers(7, 2, ci, cj, np.zeros(7, bool))
     assert rat.tolist() == [True, True, True, False, False, False, False]
     assert keep.tolist() == [False, False, False] + [True] * 6
 

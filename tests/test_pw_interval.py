@@ -23,6 +23,15 @@ import pytest
 
 import jamcert
 from jamcert.geometry.pw import pw_contact, pw_derivatives
+from jamcert.packing import Packing, Shape, symmetry_axis_index
+from jamcert.scenes import scene
+from jamcert.verify import prove_jammed
+from jamcert.verify.geometry_enclosure import (
+    derivative_enclosure,
+    derivative_radii,
+    exact_shape_matrices_3d,
+    interval_inputs,
+)
 from jamcert.verify.pw_interval import (
     _PIO2_1,
     _PIO2_2,
@@ -32,15 +41,6 @@ from jamcert.verify.pw_interval import (
     iv_cos_sin,
     iv_pair_derivatives,
 )
-from jamcert.packing import Packing, Shape, symmetry_axis_index
-from jamcert.verify.geometry_enclosure import (
-    derivative_enclosure,
-    derivative_radii,
-    exact_shape_matrices_3d,
-    interval_inputs,
-)
-from jamcert.scenes import scene
-from jamcert.verify import prove_jammed
 
 #: Working precision of the reference.
 MP_DPS = 60

@@ -231,7 +231,7 @@ def test_constants_are_documented():
 def test_auto_falls_back_when_direct_fails(monkeypatch):
     # If the direct SDP returns nothing, method="auto" must still answer (cutting plane).
     S, G, _, t_star = stable_instance(50, 3, 60, seed=14)
-    monkeypatch.setattr(sdp, "DIRECT_MAX_N", 100)  # so that "auto" tries direct first
+    monkeypatch.setattr(sdp, "SDP_DIRECT_MAX_N", 100)  # so that "auto" tries direct first
     real = sdp._small_sdp
     calls = []
 

@@ -5,13 +5,13 @@ import json
 import numpy as np
 import pytest
 
-from jamcert.pipeline import certify
 from jamcert.cli import main
 from jamcert.errors import InvalidPackingError
 from jamcert.geometry.contacts import contact_network
 from jamcert.geometry.pw import pw_contact
 from jamcert.io import save_packing
 from jamcert.packing import Packing, dof_model
+from jamcert.pipeline import certify
 from jamcert.rigidity.assembly import assemble
 from jamcert.scenes import scene
 from jamcert.snap import SnapError, size_derivative, snap_to_contact

@@ -5,7 +5,6 @@ import pytest
 import scipy.sparse as sp
 
 from jamcert.pipeline import certify
-from jamcert.scenes import scene
 from jamcert.rigidity.spectral import (
     ldl_inertia,
     null_spaces,
@@ -13,6 +12,7 @@ from jamcert.rigidity.spectral import (
     smallest_eigs_shift_invert,
     sparse_self_stresses,
 )
+from jamcert.scenes import scene
 
 
 @pytest.mark.parametrize("s, rtol, rank", [

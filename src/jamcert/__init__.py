@@ -13,12 +13,12 @@ import sys as _sys
 if "numba" not in _sys.modules:
     _os.environ.setdefault("NUMBA_OPT", "1")
 
-from .pipeline.certificate import Certificate  # noqa: E402
-from .pipeline.certify import certify  # noqa: E402
 from .errors import InvalidPackingError, JamcertError, OverlapError, SolverError  # noqa: E402
 from .geometry.contacts import ContactNetwork, contact_network  # noqa: E402
 from .io import load_packing, save_packing  # noqa: E402
 from .packing import DOFModel, Packing, Shape, dof_model  # noqa: E402
+from .pipeline.certificate import Certificate  # noqa: E402
+from .pipeline.certify import certify  # noqa: E402
 from .rigidity.assembly import RigidSystem, assemble  # noqa: E402
 from .snap import SnapError, SnapResult, snap_to_contact  # noqa: E402
 

@@ -12,7 +12,7 @@ import traceback
 
 from .errors import InvalidPackingError, JamcertError
 
-SOLVERS = ("clarabel", "highs", "osqp", "scs")
+from .opt.solve import LP_SOLVERS as SOLVERS
 
 
 def _build_parser():
@@ -67,7 +67,7 @@ def _cmd_scenes(args):
 
 def _cmd_certify(args):
     from .pipeline.certify import certify
-    from .geometry.contacts import DEFAULT_CONTACT_TOL
+    from .tolerances import DEFAULT_CONTACT_TOL
 
     if args.scene:
         from .scenes import SCENES, scene

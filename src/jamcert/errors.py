@@ -1,7 +1,8 @@
-"""Exceptions raised at jamcert's public boundary.
+"""Every exception and warning jamcert raises on purpose.
 
 Numerical kernels never raise; they return flags that the thin Python wrappers
 turn into these exceptions, naming the function, the field and the value.
+Imports nothing from jamcert (every layer may import it).
 """
 
 
@@ -23,3 +24,16 @@ class OverlapError(InvalidPackingError):
 
 class SolverError(JamcertError, RuntimeError):
     """A solver backend failed in a way that leaves no usable answer."""
+
+
+class SnapError(InvalidPackingError):
+    """The jamming point of the contact network could not be found near the packing
+    (:func:`jamcert.snap_to_contact`)."""
+
+
+class EnclosureError(JamcertError, RuntimeError):
+    """The rigorous derivative enclosure failed for some contact (the message names it)."""
+
+
+class InaccurateSolveWarning(RuntimeWarning):
+    """A solve ended without a verified answer (status ``inaccurate``/``error``)."""

@@ -20,14 +20,7 @@ from enum import IntEnum
 import numpy as np
 
 from .errors import InvalidPackingError
-
-#: Relative tolerance under which two semiaxes count as equal when detecting the
-#: shape class.  Deliberately tiny (DESIGN.md): near-spheres with α − 1 ≈ 1e-6 are a
-#: regime the paper studies, and calling them spheres would change the verdict.
-SHAPE_RTOL = 1e-14
-
-#: Quaternions whose norm differs from 1 by more than this are normalised with a warning.
-QUATERNION_NORM_TOL = 1e-12
+from .tolerances import QUATERNION_NORM_TOL, SHAPE_RTOL
 
 
 class Shape(IntEnum):
@@ -361,6 +354,44 @@ def _validate_contacts(contacts, n, dim, periodic):
     return tuple(out)
 
 
+def n_rotations(dim: int) -> int:
+    """Rotational coordinates per particle in the exponential chart: 1 in 2D, 3 in 3D."""
+    return 1 if dim == 2 else 3
+
+
+def local_width(dim: int) -> int:
+    """Width d + n_rot of a particle's local coordinate row [translation, rotation]."""
+    return dim + n_rotations(dim)
+
+
+def rotvec_to_matrix(phi):
+    """exp([φ]×): the rotation matrix of a rotation vector φ (3,) (Rodrigues)."""
+    th = np.linalg.norm(phi)
+    K = np.array([[0, -phi[2], phi[1]], [phi[2], 0, -phi[0]], [-phi[1], phi[0], 0]])
+    if th < 1e-8:
+        return np.eye(3) + K + 0.5 * K @ K
+    return np.eye(3) + np.sin(th) / th * K + (1 - np.cos(th)) / th**2 * K @ K
+
+
+def move(packing: Packing, local) -> Packing:
+    """The packing displaced by local coordinates ``local`` (N, d + n_rot) in the
+    exponential chart R ← exp([φ]×) R (2D: θ ← θ + φ); any contact list is dropped.
+
+    ``local`` is laid out as `DOFModel.expand` returns it: per particle [translation,
+    rotation].  A motion Q(t) = Q̇ t + Q̈ t²/2 is applied as ``move(p, dof.expand(Q(t)))``.
+    """
+    d = packing.dim
+    centers = packing.centers + local[:, :d]
+    if d == 2:
+        ori = packing.orientations + local[:, d]
+    else:
+        R = packing.rotations
+        Rn = np.array([rotvec_to_matrix(local[i, d:]) @ R[i] for i in range(packing.n)])
+        ori = matrix_to_quaternion(Rn)
+    return packing.replace(centers=centers, orientations=ori, contacts=None)
+
+
+
 @dataclass(frozen=True, eq=False)
 class DOFModel:
     """Which coordinates of each particle are degrees of freedom.
@@ -422,7 +453,7 @@ def dof_model(packing: Packing, *, remove_global_translations: bool | None = Non
     are no reference frame.)
     """
     dim, n = packing.dim, packing.n
-    n_rot = 1 if dim == 2 else 3
+    n_rot = n_rotations(dim)
     n_local = dim + n_rot
     shapes = packing.shapes
     table = np.array([SHAPE_DOF[Shape(c)] for c in range(len(Shape))], dtype=np.int64)

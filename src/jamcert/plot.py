@@ -23,6 +23,9 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.patches import Ellipse, FancyArrowPatch, Polygon
 
+from .packing import local_width
+from .tolerances import PLOT_MOTION_RTOL
+
 __all__ = ["plot_certificate", "plot_packing", "save_figure"]
 
 #: Colours: mobile particles, frozen particles, contacts, motion arrows.
@@ -39,8 +42,6 @@ ZERO_FORCE_WIDTH = 0.5
 
 #: The longest translation arrow is this fraction of the median particle size.
 ARROW_FRACTION = 0.8
-#: Motion components below this fraction of the largest one are not drawn.
-MOTION_RTOL = 1e-9
 #: The largest rotation arc sweeps this angle (radians).
 ARC_MAX_SWEEP = 1.5 * np.pi
 
@@ -87,7 +88,7 @@ def _motion_rows(packing, motion):
         if motion is None:
             return None
     v = np.asarray(motion, dtype=float)
-    n_local = packing.dim + (1 if packing.dim == 2 else 3)
+    n_local = local_width(packing.dim)
     if v.shape != (packing.n, n_local):
         raise ValueError(
             f"plot_packing: motion must have shape ({packing.n}, {n_local}) "
@@ -191,8 +192,8 @@ def _draw_motion(ax, packing, centers, semi, v):
     trans = v[:, :2]
     rot = v[:, d + 2] if d == 3 else v[:, d]  # rotation about z
     size = float(np.median(semi[:, 0]))
-    # components below MOTION_RTOL of the whole motion are rounding noise: not drawn
-    floor = MOTION_RTOL * np.abs(v).max()
+    # components below PLOT_MOTION_RTOL of the whole motion are rounding noise: not drawn
+    floor = PLOT_MOTION_RTOL * np.abs(v).max()
     tlen = np.linalg.norm(trans, axis=1)
     if tlen.max() > floor:
         scale = ARROW_FRACTION * size / tlen.max()

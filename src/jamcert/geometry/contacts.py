@@ -20,15 +20,8 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from ..errors import InvalidPackingError, OverlapError
+from ..tolerances import DEFAULT_CONTACT_TOL, NEAR_MARGIN
 from .pw import FLAG_COINCIDENT, FLAG_NO_CONVERGENCE, pw_contact_batch
-
-#: Default contact tolerance on ζ.  Canonical scenes built exactly have |ζ| ~ 1e-15;
-#: MD packings at reduced pressure p have gaps ~ 1/p, so pass ``tol`` ≈ 10/p for them.
-DEFAULT_CONTACT_TOL = 1e-9
-
-#: Candidate pairs are those whose bounding spheres come within this fraction of their
-#: radii sum; the non-contacts among them are reported as "near" pairs.
-NEAR_MARGIN = 0.25
 
 
 @dataclass(frozen=True, eq=False)
@@ -77,6 +70,65 @@ class ContactNetwork:
     def as_list(self):
         """Contacts as ``[[i, j, [n...]], ...]`` (the native JSON form)."""
         return [[int(a), int(b), [int(v) for v in n]] for a, b, n in zip(self.i, self.j, self.image)]
+
+
+def canonical_pairs(i, j, image):
+    """Put pairs in the one standard order: i ≤ j, and for a periodic self-image (i = j)
+    the lexicographically positive image.  Seen from j, the pair (i, j, n) is (j, i, −n).
+
+    Parameters
+    ----------
+    i, j : (K,) int arrays
+    image : (K, d) int array
+
+    Returns
+    -------
+    i, j, image : new arrays in standard order
+    """
+    i = np.array(i, dtype=np.int64, copy=True)
+    j = np.array(j, dtype=np.int64, copy=True)
+    image = np.array(image, dtype=np.int64, copy=True).reshape(i.shape[0], -1)
+    flip = i > j
+    same = i == j
+    if same.any() and image.shape[1]:
+        first = image[np.arange(i.shape[0]), np.argmax(image != 0, axis=1)]
+        flip |= same & (first < 0)
+    i[flip], j[flip] = j[flip], i[flip].copy()
+    image[flip] = -image[flip]
+    return i, j, image
+
+
+def pair_key(i, j, image):
+    """Hashable standard-order key (i, j, image tuple) of one pair (see `canonical_pairs`)."""
+    ci, cj, cn = canonical_pairs([i], [j], [tuple(int(v) for v in image)])
+    return int(ci[0]), int(cj[0]), tuple(int(v) for v in cn[0])
+
+
+def remove_rattlers(n, dim, ci, cj, frozen):
+    """Recursively drop mobile particles with fewer than d + 1 contacts (Section IV.A).
+
+    Parameters
+    ----------
+    n, dim : int
+    ci, cj : (M,) int arrays
+        The contacts' particle indices.
+    frozen : (N,) bool array
+
+    Returns
+    -------
+    rattlers : (N,) bool array
+    keep : (M,) bool array
+        Contacts between two non-rattlers.
+    """
+    rattler = np.zeros(n, dtype=bool)
+    keep = np.ones(ci.shape[0], dtype=bool)
+    while True:
+        deg = np.bincount(ci[keep], minlength=n) + np.bincount(cj[keep], minlength=n)
+        new = (~rattler) & (~frozen) & (deg < dim + 1)
+        if not new.any():
+            return rattler, keep
+        rattler |= new
+        keep &= ~(rattler[ci] | rattler[cj])
 
 
 def _image_shifts(box, cutoff):
@@ -137,10 +189,7 @@ def candidate_pairs(packing, margin=NEAR_MARGIN):
     img = np.concatenate(out_n).astype(np.int64)
     # back to the images of the stored (unwrapped) centres: n_orig = n_w − k_j + k_i
     img = img - k[j].astype(np.int64) + k[i].astype(np.int64)
-    # order each pair i ≤ j (flip the image with it)
-    flip = i > j
-    i[flip], j[flip] = j[flip], i[flip].copy()
-    img[flip] = -img[flip]
+    i, j, img = canonical_pairs(i, j, img)
     # keep pairs whose own bounding spheres are close enough
     rb = packing.centers[j] + img @ packing.box if packing.periodic else packing.centers[j]
     dist = np.linalg.norm(rb - packing.centers[i], axis=1)

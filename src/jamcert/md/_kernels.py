@@ -35,6 +35,7 @@ import numpy as np
 from ..geometry.pw import MAX_NEWTON as _PW_MAX_NEWTON
 from ..geometry.pw import _inv_sym, pw_lambda, safeguarded_newton_step
 from ..geometry.pw import _matvec as _mv
+from ..tolerances import MD_SEPARATION_DOUBLING_GAP
 
 _jit = nb.njit(cache=True)
 
@@ -79,18 +80,9 @@ IS_NCHECK = 6  # collision events that turned out not to be contacts (re-predict
 IS_MAXITER = 7  # conservative-advancement searches that hit the iteration cap
 N_ISTATE = 8
 
-#: Relative gap (in units of the pair's bounding radius) below which the conservative
-#: advancement declares contact.  Positions are ~1e-16 relative to a box of ~10-100
-#: diameters, so 1e-12 leaves three to four digits of headroom at p = 1e9 (gaps ~1e-9).
-CONTACT_TOL = 1e-12
-
 #: Iteration cap of the conservative advancement; a search that reaches it schedules a
 #: "check" event at the point reached (safe: the pair is re-predicted from there).
 MAX_CA_ITER = 2000
-
-#: Below this relative gap (units of R) a separating pair advances by step doubling
-#: instead of h / V steps (the sign of ζ is checked at every step).
-SEPARATION_DOUBLING_GAP = 1e-3
 
 MDState = namedtuple(
     "MDState",
@@ -740,7 +732,7 @@ def _ellipsoid_time(x, v, q, w, tloc, a, rb, sph, fpar, istate, i, j, shift, t0,
             dt = max(max(h, tol) / vb, 2.0 * dt_prev)
         else:
             dt = h / vb
-            if zdot > 0.0 and h < SEPARATION_DOUBLING_GAP * rb[i]:
+            if zdot > 0.0 and h < MD_SEPARATION_DOUBLING_GAP * rb[i]:
                 dt = max(dt, 2.0 * dt_prev)
             elif zdot < 0.0:
                 dtn = -zeta / zdot

@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..packing import n_rotations
+from ..tolerances import MD_CONTACT_TOL
 from . import _kernels as K
 
 #: Default relative skin of the neighbourhoods (radius = bounding radius × (1 + skin)).
@@ -209,7 +211,7 @@ class MDEngine:
 
     def n_rot_dof(self):
         rot = (~self.frozen) & (self._arr["inv_I"] > 0)
-        return int(rot.sum()) * (1 if self.dim == 2 else 3)
+        return int(rot.sum()) * n_rotations(self.dim)
 
     def n_trans_dof(self):
         return int((~self.frozen).sum()) * self.dim
@@ -305,7 +307,7 @@ class MDEngine:
         self._log_chunks = []
         return li, lf
 
-    def run_cycle(self, max_coll, g=0.0, t_stop=np.inf, tol=K.CONTACT_TOL):
+    def run_cycle(self, max_coll, g=0.0, t_stop=np.inf, tol=MD_CONTACT_TOL):
         """One cycle: rebuild, run up to ``max_coll`` collisions or ``t_stop``, sync, grow.
 
         Returns

@@ -23,6 +23,7 @@ import time
 
 import numpy as np
 
+from ..geometry.contacts import remove_rattlers
 from ..packing import Packing
 from . import network
 from .engine import MDEngine, particle_volumes
@@ -299,7 +300,7 @@ def measure_network(engine, *, n_collisions=None, kT=1.0):
     sel = network.split_by_count_gap(counts)
     ci, cj, cimg = pairs[sel, 0], pairs[sel, 1], img[sel]
     f_e = impulse[sel] / t_total if t_total > 0 else impulse[sel]
-    rattlers, keep = network.remove_rattlers(engine.n, engine.dim, ci, cj, engine.frozen)
+    rattlers, keep = remove_rattlers(engine.n, engine.dim, ci, cj, engine.frozen)
     p = reduced_pressure(virial, engine.dim, n_mob, T0, t_total)
     cnt_sorted = np.sort(counts)[::-1]
     return {"i": ci, "j": cj, "image": cimg, "counts": counts[sel], "f_euclid": f_e,

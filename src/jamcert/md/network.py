@@ -13,7 +13,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..geometry.contacts import canonical_pairs
 from ..geometry.pw import pw_derivatives
+from ..packing import n_rotations
+from ..tolerances import COUNT_GAP_RATIO
 
 
 def aggregate_collisions(log_i, log_f, centers, box):
@@ -47,30 +50,13 @@ def aggregate_collisions(log_i, log_f, centers, box):
         img = np.rint((r - (centers[j] - centers[i])) @ np.linalg.inv(box)).astype(np.int64)
     else:
         img = np.zeros((i.shape[0], d), dtype=np.int64)
-    flip = i > j
-    # self-images: keep the lexicographically positive image
-    same = i == j
-    if np.any(same):
-        first = np.zeros(i.shape[0], dtype=np.int64)
-        nz = img != 0
-        idx = np.argmax(nz, axis=1)
-        first = img[np.arange(i.shape[0]), idx]
-        flip |= same & (first < 0)
-    i[flip], j[flip] = j[flip], i[flip].copy()
-    img[flip] = -img[flip]
+    i, j, img = canonical_pairs(i, j, img)
     key = np.concatenate([i[:, None], j[:, None], img], axis=1)
     uniq, inv, counts = np.unique(key, axis=0, return_inverse=True, return_counts=True)
     inv = inv.reshape(-1)
     impulse = np.bincount(inv, weights=J, minlength=uniq.shape[0])
     return uniq[:, :2], uniq[:, 2:], counts.astype(np.int64), impulse
 
-
-#: A gap in the sorted collision counts separates contacts from other pairs only when
-#: the counts on its two sides differ by at least this factor.  Contact counts are
-#: broad (∝ force, and forces are roughly exponentially distributed), so neighbouring
-#: counts among contacts differ by far less; non-contact pairs at reduced pressure p
-#: collide ~p times less often.
-COUNT_GAP_RATIO = 8.0
 
 
 def split_by_count_gap(counts, ratio=COUNT_GAP_RATIO):
@@ -97,26 +83,6 @@ def split_by_count_gap(counts, ratio=COUNT_GAP_RATIO):
     return np.log(c) > thresh
 
 
-def remove_rattlers(n, dim, ci, cj, frozen):
-    """Recursively drop mobile particles with fewer than d + 1 contacts.
-
-    Returns
-    -------
-    rattlers : (N,) bool array
-    keep : (M,) bool array
-        Contacts between two non-rattlers.
-    """
-    rattler = np.zeros(n, dtype=bool)
-    keep = np.ones(ci.shape[0], dtype=bool)
-    while True:
-        deg = np.bincount(ci[keep], minlength=n) + np.bincount(cj[keep], minlength=n)
-        new = (~rattler) & (~frozen) & (deg < dim + 1)
-        if not new.any():
-            return rattler, keep
-        rattler |= new
-        keep &= ~(rattler[ci] | rattler[cj])
-
-
 def pw_force_scale(packing, ci, cj, img):
     """|∇_{r_B} ζ| per contact: the factor from Euclidean to PW-scaled forces."""
     P = packing.shape_matrices_inv()
@@ -128,7 +94,7 @@ def pw_force_scale(packing, ci, cj, img):
         rB = packing.centers[cj[k]] + (img[k] @ box if box is not None else 0.0)
         _, _, grad, _, _ = pw_derivatives(np.ascontiguousarray(rA), P[ci[k]],
                                           np.ascontiguousarray(rB), P[cj[k]], -1.0)
-        nr = 1 if d == 2 else 3
+        nr = n_rotations(d)
         gB = grad[d + nr: 2 * d + nr]
         out[k] = np.linalg.norm(gB)
     return out

@@ -50,6 +50,18 @@ import cvxpy as cp
 import numpy as np
 import scipy.sparse as sp
 
+from ..errors import InaccurateSolveWarning
+from ..tolerances import (
+    ACTIVE_RTOL,
+    COMPL_RTOL,
+    DUAL_RTOL,
+    FARKAS_RTOL,
+    FLEX_RTOL,
+    GAP_RTOL,
+    PRIMAL_RTOL,
+    STRESS_EPS_TOL,
+)
+
 __all__ = [
     "JAMCERT_STATUSES",
     "PRIMAL_RTOL",
@@ -81,40 +93,6 @@ __all__ = [
 # Tolerances (all relative: each residual is divided by 1 + the size of the
 # terms that make it up, see `kkt_report`).
 # --------------------------------------------------------------------------
-
-#: Relative primal residual (equalities and inequality violations). Clarabel's
-#: default ``tol_feas`` is 1e-8; one decade of margin for the recomputation in
-#: a different norm (∞ here, 2-norm scaled in Clarabel).
-PRIMAL_RTOL = 1e-7
-#: Relative dual residual ``‖c + A_eqᵀy + Gᵀz‖∞`` and sign violation of ``z``.
-#: Looser than PRIMAL_RTOL: Clarabel checks its 1e-8 in the equilibrated space,
-#: and its "optimal" answers to LP (13) on jittered triangular nets measured
-#: 1.2e-7 (N_f = 648) and 1.7e-7 (N_f = 2888) here, unscaled.
-DUAL_RTOL = 1e-6
-#: Relative duality gap ``|cᵀx − (−b_eqᵀy − hᵀz)| / (1 + |p| + |d|)``. Clarabel's
-#: default ``tol_gap_rel`` is 1e-8, plus one decade.
-GAP_RTOL = 1e-7
-#: Relative complementarity ``max_i |z_i (h − Gx)_i| / (1 + |p| + |d|)``.
-COMPL_RTOL = 1e-7
-#: Relative stationarity residual of a Farkas certificate normalised to
-#: ``b_eqᵀy + hᵀz = −1``. Interior-point certificates are approximate: measured
-#: 1.9e-6 (Clarabel) and 5.9e-6 (OSQP) on 6×9 random LP (13) instances, 1e-16
-#: for HiGHS. A certificate is a numerical statement only; witnesses (flexes)
-#: derived from it are checked separately.
-FARKAS_RTOL = 1e-5
-#: Classification threshold on ε* of LP (13) with the normalisation eᵀf = M
-#: (mean force 1): "strict" above, "none" below −tol, "non_strict" between.
-#: Ten times the solvers' 1e-8 accuracy on ε; a contact carrying less than 1e-7
-#: of the mean force cannot be told from an unstressed one by these solvers.
-STRESS_EPS_TOL = 1e-7
-#: A flex q is strict on contact c when (Aᵀq)_c > FLEX_RTOL · (|A|ᵀ|q|)_c, i.e.
-#: clearly above the LP's 1e-8 accuracy relative to the size of the terms.
-#: The same threshold, relative to the largest value the boxed LP can reach,
-#: decides "a flex exists" from an LP objective.
-FLEX_RTOL = 1e-7
-#: A contact is active under load when f_c > ACTIVE_RTOL · max(f) (LP (21)).
-#: Interior-point solvers leave inactive forces at ~1e-9 · max(f).
-ACTIVE_RTOL = 1e-7
 
 #: The statuses every result of this module carries.
 JAMCERT_STATUSES = ("optimal", "infeasible", "unbounded", "inaccurate", "error")
@@ -185,9 +163,6 @@ _STATUS_TABLE: dict[str, dict[str, str]] = {
     },
 }
 
-
-class InaccurateSolveWarning(RuntimeWarning):
-    """A solve ended without a verified answer (status ``inaccurate``/``error``)."""
 
 
 # --------------------------------------------------------------------------

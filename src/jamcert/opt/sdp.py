@@ -29,7 +29,7 @@ Two methods:
     until the bounds meet. Cost per iteration: one dense partial eigensolve
     of side n and a small SDP of side ≤ ``max_subspace``.
 
-``"auto"`` picks direct up to `DIRECT_MAX_N` floppy modes and the cutting
+``"auto"`` picks direct up to `SDP_DIRECT_MAX_N` floppy modes and the cutting
 plane beyond. With n_ss = 1 no SDP is needed: the only candidate is
 f = M S/(eᵀS) and t = −λ_max(w G_1).
 
@@ -54,48 +54,25 @@ import scipy.sparse as sp
 
 from jamcert.opt.lp import InaccurateSolveWarning, SolverStats
 
+from ..tolerances import (
+    SDP_CP_GAP_RTOL,
+    SDP_DIRECT_MAX_N,
+    SDP_EIG_RTOL,
+    SDP_F_NEG_TOL,
+    SDP_F_STRICT_TOL,
+    SDP_S_RANK_RTOL,
+    SDP_SYM_RTOL,
+)
+
 __all__ = [
-    "DIRECT_MAX_N",
-    "EIG_RTOL",
-    "F_NEG_TOL",
-    "F_STRICT_TOL",
-    "CP_GAP_RTOL",
-    "SYM_RTOL",
-    "S_RANK_RTOL",
     "SDPResult",
     "prestress_stability",
 ]
 
-#: method="auto" solves the SDP directly up to this many floppy modes, and uses
-#: the cutting plane beyond. Measured on 2 shared cores (see docs/lp_sdp.md):
-#: direct Clarabel 0.1 s at n = 30, 2 s at n = 60, 23 s at n = 100 (DESIGN.md:
-#: 128 s at 150); the cutting plane 0.5–2 s at n = 60 and 0.45 s (3 iterations)
-#: against 23 s direct on the 10×10 rectangular lattice (n = 64, n_ss = 16).
-DIRECT_MAX_N = 40
 #: Clarabel retry on a solver error: larger static regularisation. Measured: the
 #: direct SDP of the 10×10 rectangular lattice (n = 64, n_ss = 16) fails with the
 #: default 1e-8 and solves (t* = 3.2714, as SCS) with 1e-7.
 _CLARABEL_RETRY = {"static_regularization_constant": 1e-7}
-#: t counts as positive (pre-stress stable) only when t > EIG_RTOL · ‖Σ w_k G_k‖₂.
-#: LAPACK's symmetric eigensolvers have backward error ~ n·eps·‖X‖ (≈ 2e-13 at
-#: n = 1000); 1e-10 keeps a ≥ 500× margin up to n ≈ 2000. It is a floating-point
-#: statement only: rigorous proofs are the verify module's job.
-EIG_RTOL = 1e-10
-#: A returned f with min f ≥ −F_NEG_TOL (mean force 1) is taken as feasible
-#: before repair. Interior-point SDP solvers return f ≈ −1e-9 on the boundary.
-F_NEG_TOL = 1e-7
-#: The returned f is pushed (by a convex combination with the strictly positive
-#: f₀ of LP (13)) to min f ≥ F_STRICT_TOL when it is smaller, so that f is a
-#: strict self-stress; F_STRICT_TOL is above lp.STRESS_EPS_TOL.
-F_STRICT_TOL = 1e-6
-#: The cutting-plane method stops when (t_upper − t_lower) ≤ CP_GAP_RTOL · ‖Σ w_k G_k‖₂.
-#: Small SDPs are solved to ~1e-8 by Clarabel; 1e-6 leaves two decades.
-CP_GAP_RTOL = 1e-6
-#: G_k must be symmetric to within SYM_RTOL · ‖G_k‖_max (then they are symmetrised).
-SYM_RTOL = 1e-10
-#: S must have full column rank: σ_min(S) > S_RANK_RTOL · σ_max(S). With dependent
-#: columns w is unbounded along null(S) and the SDP need not be bounded.
-S_RANK_RTOL = 1e-10
 
 
 @dataclass(frozen=True)
@@ -118,7 +95,7 @@ class SDPResult:
         Largest eigenvalue of Σ w_k G_k by ``numpy.linalg.eigvalsh``.
     min_f : float or None
     prestress_stable : bool
-        t > EIG_RTOL · ‖Σ w_k G_k‖₂ and min f > 0: a floating-point proof of
+        t > SDP_EIG_RTOL · ‖Σ w_k G_k‖₂ and min f > 0: a floating-point proof of
         second-order jamming with this f (given that V spans all floppy modes).
     t_upper : float or None
         An upper bound on t* (the SDP's own t, or the cutting plane's bound),
@@ -193,7 +170,7 @@ def _validate(S: Any, G_list: Any) -> tuple[np.ndarray, np.ndarray]:
         msg = f"{where}: S has non-finite entries"
         raise ValueError(msg)
     sv = np.linalg.svd(S, compute_uv=False)
-    if sv[-1] <= S_RANK_RTOL * sv[0]:
+    if sv[-1] <= SDP_S_RANK_RTOL * sv[0]:
         msg = (f"{where}: the columns of S are linearly dependent (singular values "
                f"{sv[0]:.3g} … {sv[-1]:.3g}); pass a basis of the self-stress space")
         raise ValueError(msg)
@@ -221,7 +198,7 @@ def _validate(S: Any, G_list: Any) -> tuple[np.ndarray, np.ndarray]:
         raise ValueError(msg)
     asym = np.max(np.abs(G - G.transpose(0, 2, 1)), initial=0.0)
     size = np.max(np.abs(G), initial=0.0)
-    if asym > SYM_RTOL * max(size, np.finfo(float).tiny):
+    if asym > SDP_SYM_RTOL * max(size, np.finfo(float).tiny):
         msg = f"{where}: G_k are not symmetric: max|G_k − G_kᵀ| = {asym:.3g}"
         raise ValueError(msg)
     return S, 0.5 * (G + G.transpose(0, 2, 1))
@@ -262,16 +239,16 @@ def _normalise(S: np.ndarray, w: np.ndarray) -> np.ndarray:
 
 def _repair(S: np.ndarray, w: np.ndarray, w0: np.ndarray | None,
             eps0: float | None) -> tuple[np.ndarray, float]:
-    """Mix in the strictly positive w0 so that min(S w) ≥ F_STRICT_TOL, if needed and possible.
+    """Mix in the strictly positive w0 so that min(S w) ≥ SDP_F_STRICT_TOL, if needed and possible.
 
     By concavity of −λ_max, t((1−θ)w + θw₀) ≥ (1−θ)t(w) + θt(w₀).
     """
     f = S @ w
-    if w0 is None or eps0 is None or eps0 <= F_STRICT_TOL or f.min() >= F_STRICT_TOL:
+    if w0 is None or eps0 is None or eps0 <= SDP_F_STRICT_TOL or f.min() >= SDP_F_STRICT_TOL:
         return w, 0.0
     f0 = S @ w0
-    low = f < F_STRICT_TOL
-    theta = float(np.max((F_STRICT_TOL - f[low]) / (f0[low] - f[low])))
+    low = f < SDP_F_STRICT_TOL
+    theta = float(np.max((SDP_F_STRICT_TOL - f[low]) / (f0[low] - f[low])))
     theta = min(1.0, theta * (1.0 + 1e-9) + 1e-15)
     return _normalise(S, (1.0 - theta) * w + theta * w0), theta
 
@@ -359,7 +336,7 @@ def prestress_stability(
     solver : {"clarabel", "scs"}
         SDP backend (direct method and the cutting plane's small SDPs).
     method : {"auto", "direct", "cutting_plane"}
-        "auto": direct for n_floppy ≤ DIRECT_MAX_N, else the cutting plane.
+        "auto": direct for n_floppy ≤ SDP_DIRECT_MAX_N, else the cutting plane.
         Ignored when n_ss = 1.
     target : float, optional
         Cutting plane only: stop as soon as a w with recomputed t > target is
@@ -412,8 +389,8 @@ def prestress_stability(
         w = _normalise(S, w)
         f = S @ w
         theta = 0.0
-        if f.min() < -F_NEG_TOL:
-            message += f"; returned f has min {f.min():.3g} < −F_NEG_TOL={F_NEG_TOL:g}"
+        if f.min() < -SDP_F_NEG_TOL:
+            message += f"; returned f has min {f.min():.3g} < −SDP_F_NEG_TOL={SDP_F_NEG_TOL:g}"
             status = "inaccurate"
         w, theta = _repair(S, w, w0, eps0)
         f = S @ w
@@ -423,7 +400,7 @@ def prestress_stability(
         t = -max_eig
         norm = float(max(abs(eigs[0]), abs(eigs[-1])))
         min_f = float(f.min())
-        stable = bool(t > EIG_RTOL * norm and min_f > 0.0)
+        stable = bool(t > SDP_EIG_RTOL * norm and min_f > 0.0)
         if theta > 0:
             message += f"; mixed θ={theta:.3g} of the strict LP (13) stress to make f > 0"
         if min_f <= 0.0:
@@ -440,7 +417,7 @@ def prestress_stability(
             w = np.array([m / s0]) if s0 != 0.0 else None
         else:
             _, w, _ = _interior_point(S)
-        if w is None or (S @ w).min() < -F_NEG_TOL:
+        if w is None or (S @ w).min() < -SDP_F_NEG_TOL:
             return finish("infeasible", "no floppy modes, and no proper self-stress", None,
                           None, "single")
         f = S @ w
@@ -456,7 +433,7 @@ def prestress_stability(
                           "self-stress with eᵀf = M", None, None, "single")
         w = np.array([m / s])
         f = S[:, 0] * w[0]
-        if f.min() < -F_NEG_TOL:
+        if f.min() < -SDP_F_NEG_TOL:
             return finish("infeasible", f"the single stress changes sign (min f = "
                           f"{f.min():.3g} with mean 1): no proper self-stress", None,
                           None, "single")
@@ -465,7 +442,7 @@ def prestress_stability(
 
     # ---- a strictly positive start (and the feasibility test) ---------------
     st0, w0, eps0 = _interior_point(S)
-    if st0 == "infeasible" or (eps0 is not None and eps0 < -F_NEG_TOL):
+    if st0 == "infeasible" or (eps0 is not None and eps0 < -SDP_F_NEG_TOL):
         return finish("infeasible", "no proper self-stress: S w ≥ 0, eᵀS w = M has no "
                       f"solution (LP (13) ε* = {eps0})", None, None,
                       "direct" if method == "direct" else "cutting_plane")
@@ -473,7 +450,7 @@ def prestress_stability(
         return finish("error", "LP (13) in the S-parametrisation failed", None, None,
                       "direct" if method == "direct" else "cutting_plane")
 
-    use_direct = method == "direct" or (method == "auto" and n <= DIRECT_MAX_N)
+    use_direct = method == "direct" or (method == "auto" and n <= SDP_DIRECT_MAX_N)
     fallback_note = ""
     if use_direct:
         status_cv, w, t_solver, prob = _small_sdp(S, G, solver, options)
@@ -490,7 +467,7 @@ def prestress_stability(
         eigs = np.linalg.eigvalsh(_combo(_normalise(S, w), G))
         t_rec = -float(eigs[-1])
         norm = float(max(abs(eigs[0]), abs(eigs[-1])))
-        agree = t_solver is not None and abs(t_solver - t_rec) <= CP_GAP_RTOL * max(norm, 1e-300)
+        agree = t_solver is not None and abs(t_solver - t_rec) <= SDP_CP_GAP_RTOL * max(norm, 1e-300)
         if mapped in ("optimal", "inaccurate") and agree:
             status = "optimal"
             message += "; t agrees with the recomputed eigenvalue"
@@ -499,7 +476,7 @@ def prestress_stability(
         else:
             status = "inaccurate"
             message += (f"; solver t={t_solver} vs recomputed {t_rec:.6g} "
-                        f"(CP_GAP_RTOL={CP_GAP_RTOL:g})")
+                        f"(SDP_CP_GAP_RTOL={SDP_CP_GAP_RTOL:g})")
         return finish(status, message, w, t_solver, "direct", prob=prob, w0=w0, eps0=eps0)
 
     # ---- cutting plane / eigenvalue subspace ----------------------------------
@@ -529,12 +506,12 @@ def prestress_stability(
         X = _combo(w_new, G)
         vals, vecs = _top_eig(X, block)
         t_low = -float(vals[-1])
-        if t_low > best_t and (S @ w_new).min() >= -F_NEG_TOL:
+        if t_low > best_t and (S @ w_new).min() >= -SDP_F_NEG_TOL:
             best_w, best_t = w_new, t_low
         history.append((best_t, t_up))
         # scale: max(|λ_max|, RMS eigenvalue) ≤ ‖X‖₂, O(n²) to compute
         norm = max(abs(float(vals[-1])), float(np.linalg.norm(X)) / math.sqrt(n))
-        if t_up - best_t <= CP_GAP_RTOL * max(norm, 1e-300):
+        if t_up - best_t <= SDP_CP_GAP_RTOL * max(norm, 1e-300):
             status = "optimal"
             message += f"; converged in {it} iterations (gap {t_up - best_t:.3g})"
             break

@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..io.atomic import atomic_write
+from ..tolerances import OPEN_CONTACT_HINT
 
 FORMAT = "jamcert.certificate"
 VERSION = 1
@@ -32,10 +33,6 @@ def _plain(x):
         return bool(x)
     return x
 
-
-#: Largest |ζ| over the contacts above which the summary suggests snapping (exactly
-#: constructed packings touch to ~1e-15; MD packings at pressure p are open by ~1/p).
-OPEN_CONTACT_HINT = 1e-9
 
 
 @dataclass(frozen=True, eq=False)

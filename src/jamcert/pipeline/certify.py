@@ -20,47 +20,23 @@ import time
 import numpy as np
 import scipy.sparse.linalg as spla
 
-from .certificate import Certificate
-from ..geometry.contacts import DEFAULT_CONTACT_TOL, contact_network
-from .witness import check_motion
+from ..geometry.contacts import contact_network, remove_rattlers
 from ..packing import Packing, dof_model
 from ..rigidity.assembly import assemble
-from ..rigidity.spectral import MIN_GAP, RANK_RTOL, null_spaces, projected_stress, sparse_self_stresses
-
-#: Relative size (to max |eig|, and to ‖H‖) below which an eigenvalue of H_V counts as 0.
-EIG_RTOL = 1e-9
-
-#: A self-stress entry below −STRESS_SIGN_RTOL·max|f| makes a unique self-stress
-#: "of both signs"; entries within ±STRESS_SIGN_RTOL·max|f| count as zero.
-STRESS_SIGN_RTOL = 1e-8
-
-#: LP (13) is written in the self-stress basis (f = S w) up to this many stresses; the
-#: triangular 32x32 lattice (1026 stresses) took 98 s that way.
-LP13_BASIS_MAX = 64
-
-#: Above this N_f the null spaces are counted by the sparse route first (a dense SVD of
-#: the 32x32 triangular lattice, N_f = 2046, took 16 s, the sparse route 0.3 s); the dense
-#: SVD is still used up to DENSE_DOF_LIMIT when H_V or the SDP needs the floppy basis.
-SPARSE_FIRST_DOF = 1000
-
-#: Largest N_f for which the dense SVD route is used (SVD of 5000 × 5000 ≈ 30 s here).
-DENSE_DOF_LIMIT = 5000
-
-
-def _rattlers_by_count(packing: Packing, net):
-    """Mobile particles with fewer than d + 1 contacts, removed recursively."""
-    n = packing.n
-    alive = np.ones(net.m, dtype=bool)
-    rattler = np.zeros(n, dtype=bool)
-    need = packing.dim + 1
-    while True:
-        cnt = np.bincount(net.i[alive], minlength=n) + np.bincount(net.j[alive], minlength=n)
-        new = (~packing.frozen) & (~rattler) & (cnt < need)
-        if not new.any():
-            break
-        rattler |= new
-        alive &= ~(rattler[net.i] | rattler[net.j])
-    return rattler, alive
+from ..rigidity.spectral import null_spaces, projected_stress, sparse_self_stresses
+from ..tolerances import (
+    DEFAULT_CONTACT_TOL,
+    DENSE_DOF_LIMIT,
+    HV_EIG_RTOL,
+    LP13_BASIS_MAX,
+    MIN_GAP,
+    RANK_RTOL,
+    SPARSE_FIRST_DOF,
+    STRESS_SIGN_RTOL,
+    WITNESS_ROUND_DIGITS,
+)
+from .certificate import Certificate
+from .witness import check_motion
 
 
 class _Run:
@@ -134,7 +110,7 @@ def certify(
         rattler = np.zeros(packing.n, dtype=bool)
         keep = np.ones(net.m, dtype=bool)
     else:
-        rattler, keep = _rattlers_by_count(packing, net)
+        rattler, keep = remove_rattlers(packing.n, packing.dim, net.i, net.j, packing.frozen)
     run = _Run(packing, net, keep, solver, timings)
     run.rattler = rattler
     # open "contacts" (a packing at finite pressure): the summary suggests snapping
@@ -166,11 +142,6 @@ def _certificate(run, verdict, order, evidence, reason, *, f=None, motion=None, 
     )
 
 
-#: Witness motions are tried as computed (None), then rounded to these many significant
-#: digits (see `_witness`): 8 removes rounding noise; 3 also removes small admixtures of
-#: other modes from eigenvectors of a degenerate H_V (e.g. lattices).
-SNAP_DIGITS = (None, 8, 3)
-
 
 def _snap(x, digits):
     x = np.asarray(x, dtype=float)
@@ -181,14 +152,14 @@ def _snap(x, digits):
 def _witness(run, system, Qdot, Qddot, order, reason):
     """Check candidate unjamming motions by moving the particles.
 
-    The motion is rounded (`SNAP_DIGITS`, each tried in turn) so that components equal up
+    The motion is rounded (`WITNESS_ROUND_DIGITS`, each tried in turn) so that components equal up
     to rounding become exactly equal and pairs carried by the same translation keep ζ
     exactly (motion.py).  Returns the per-particle motion of the first rounding that
     passes both the expansion (9) per contact and the exact-ζ motion check, else None.
     """
     sub = run.net.select(run.keep)
     A = system.A
-    for digits in SNAP_DIGITS:
+    for digits in WITNESS_ROUND_DIGITS:
         qd = _snap(Qdot, digits)
         qdd = None if Qddot is None else _snap(Qddot, digits)
         run.tic()
@@ -197,8 +168,8 @@ def _witness(run, system, Qdot, Qddot, order, reason):
         # open at second, or be carried rigidly
         z1 = A.T @ qd
         z2 = system.quadratic_forms(qd) + (A.T @ qdd if qdd is not None else 0.0)
-        tol1 = EIG_RTOL * (abs(A).max() if A.nnz else 0.0) * np.abs(qd).max()
-        tol2 = EIG_RTOL * max(np.abs(z2).max() if np.size(z2) else 0.0, 1e-300)
+        tol1 = HV_EIG_RTOL * (abs(A).max() if A.nnz else 0.0) * np.abs(qd).max()
+        tol2 = HV_EIG_RTOL * max(np.abs(z2).max() if np.size(z2) else 0.0, 1e-300)
         ok_c = (z1 > tol1) | ((np.abs(z1) <= tol1) & (z2 > tol2)) | chk.rigid
         run.toc("witness_check")
         if chk.ok and not ok_c.all():
@@ -310,7 +281,7 @@ def _certify_backbone(run, *, rank_rtol, rigorous, k):
         if idle.any() and run.restarts < 10:
             run.restarts += 1
             rat = p.frozen.copy() | run.rattler | idle
-            rattler, keep = _rattlers_by_count(p.replace(frozen=rat), run.net)
+            rattler, keep = remove_rattlers(p.n, p.dim, run.net.i, run.net.j, rat)
             run.rattler = run.rattler | idle | rattler
             run.keep = run.keep & keep & ~(run.rattler[run.net.i] | run.rattler[run.net.j])
             run.packing = p
@@ -406,7 +377,7 @@ def _second_order_sparse(run, system, counts, f, rigorous, k):
     w, X = smallest_eigs_shift_invert(Hk, k=min(4, Hk.shape[0] - 1), shift=-1e-3 * hmax)
     run.toc("second_order")
     lmin = float(w[0])
-    tol = EIG_RTOL * hmax
+    tol = HV_EIG_RTOL * hmax
     run.checks["H_k"] = {"k": k_eig, "n_negative_ldl": neg, "smallest_eigs": w.tolist(), "zero_tol": tol}
     if neg == 0 and lmin > tol:
         return _finish_jammed(run, system, counts, f, 2,
@@ -436,7 +407,7 @@ def _eig_tol(H):
     """Zero tolerance for eigenvalues of H_V = Vᵀ H V (‖V‖ = 1): relative to H(f), never
     to H_V itself — an H_V that is exactly zero must not pass as negative definite."""
     scale = float(abs(H).max()) if H.nnz else 0.0
-    return EIG_RTOL * max(scale, 1e-300)
+    return HV_EIG_RTOL * max(scale, 1e-300)
 
 
 def _second_order(run, system, nulls, f, rigorous, k):

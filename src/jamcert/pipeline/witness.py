@@ -12,43 +12,15 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..geometry.contacts import candidate_pairs, pair_geometry
-from ..packing import DOFModel, Packing, matrix_to_quaternion
-
-#: Path parameters at which a witness is checked, relative to a motion normalised so
-#: that its largest displacement is one particle size (translations) or one radian.
-CHECK_TIMES = (1e-2, 3e-3, 1e-3, 3e-4)
-
-#: A contact counts as opened at time t when ζ(t) exceeds this (ζ is ~1e-16 accurate).
-OPEN_TOL = 1e-14
-
-
-def _rotvec_to_matrix(phi):
-    th = np.linalg.norm(phi)
-    K = np.array([[0, -phi[2], phi[1]], [phi[2], 0, -phi[0]], [-phi[1], phi[0], 0]])
-    if th < 1e-8:
-        return np.eye(3) + K + 0.5 * K @ K
-    return np.eye(3) + np.sin(th) / th * K + (1 - np.cos(th)) / th**2 * K @ K
-
-
-def move(packing: Packing, local) -> Packing:
-    """The packing displaced by local coordinates ``local`` (N, d + n_rot) in the chart
-    R ← exp([φ]×) R (2D: θ ← θ + φ)."""
-    d = packing.dim
-    centers = packing.centers + local[:, :d]
-    if d == 2:
-        ori = packing.orientations + local[:, d]
-    else:
-        R = packing.rotations
-        Rn = np.array([_rotvec_to_matrix(local[i, d:]) @ R[i] for i in range(packing.n)])
-        ori = matrix_to_quaternion(Rn)
-    return packing.replace(centers=centers, orientations=ori, contacts=None)
+from ..packing import DOFModel, Packing, move
+from ..tolerances import WITNESS_OPEN_TOL, WITNESS_TIMES
 
 
 @dataclass(frozen=True)
 class MotionCheck:
     """Outcome of moving the particles along a candidate unjamming motion.
 
-    ``times`` are the path parameters checked: CHECK_TIMES divided by the motion's
+    ``times`` are the path parameters checked: WITNESS_TIMES divided by the motion's
     magnitude, and further by 10/ζ₀ when the nearest non-contact has ζ₀ < 10, so that the
     displacements stay below the gaps of near contacts.
     """
@@ -71,10 +43,10 @@ def check_motion(packing: Packing, dof: DOFModel, contacts, Qdot, Qddot=None) ->
     """Move the particles along Q̇t + Q̈t²/2 and evaluate the exact ζ of every pair.
 
     The motion is an unjamming witness when, at every checked t, every contact has
-    opened (ζ(t) − ζ(0) > OPEN_TOL: contacts of MD packings start with small gaps) and no
+    opened (ζ(t) − ζ(0) > WITNESS_OPEN_TOL: contacts of MD packings start with small gaps) and no
     other pair overlaps (ζ ≥ 0).  A contact whose two
     particles undergo the same pure translation (no rotation) keeps ζ exactly; it only
-    has to stay closed within rounding (ζ ≥ −OPEN_TOL).
+    has to stay closed within rounding (ζ ≥ −WITNESS_OPEN_TOL).
 
     Parameters
     ----------
@@ -114,7 +86,7 @@ def check_motion(packing: Packing, dof: DOFModel, contacts, Qdot, Qddot=None) ->
     zc0 = pair_geometry(packing, ci, cj, cn)[0] if ci.size else np.zeros(0)
     mins_c, mins_o = [], []
     ok = True
-    for t0 in CHECK_TIMES:
+    for t0 in WITNESS_TIMES:
         t = t0 / mag
         moved = move(packing, v * t + 0.5 * a * t * t)
         # pairs in the moved configuration: the original contacts and every candidate
@@ -126,14 +98,14 @@ def check_motion(packing: Packing, dof: DOFModel, contacts, Qdot, Qddot=None) ->
         zo = pair_geometry(moved, pi[other], pj[other], pn[other])[0] if other.any() else np.zeros(0)
         # contacts must open relative to where they start (MD packings have small gaps)
         zc = zc - zc0
-        zc = np.where(rigid, np.where(zc >= -OPEN_TOL, np.inf, zc), zc)
+        zc = np.where(rigid, np.where(zc >= -WITNESS_OPEN_TOL, np.inf, zc), zc)
         mc = float(zc.min()) if zc.size else np.inf
         mo = float(zo.min()) if zo.size else np.inf
         mins_c.append(mc)
         mins_o.append(mo)
-        if not (mc > OPEN_TOL and mo >= 0.0):
+        if not (mc > WITNESS_OPEN_TOL and mo >= 0.0):
             ok = False
-    msg = ("every contact opened and no pair overlapped at t = " + ", ".join(f"{t:g}" for t in CHECK_TIMES)
+    msg = ("every contact opened and no pair overlapped at t = " + ", ".join(f"{t:g}" for t in WITNESS_TIMES)
            if ok else "the motion closes or keeps closed some contact (see min_contact_zeta)")
-    return MotionCheck(ok, tuple(t / mag for t in CHECK_TIMES), tuple(mins_c), tuple(mins_o),
+    return MotionCheck(ok, tuple(t / mag for t in WITNESS_TIMES), tuple(mins_c), tuple(mins_o),
                        1.0 / mag, msg, rigid)

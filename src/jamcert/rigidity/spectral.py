@@ -21,18 +21,7 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-#: Singular values below RANK_RTOL · σ_max count as zero.  Exactly constructed scenes
-#: give ~1e-15; MD packings at reduced pressure 1e6–1e9 give the self-stress singular
-#: value 3–6 decades below the next one (paper Sec. VI.B), so 1e-9 separates both.
-RANK_RTOL = 1e-9
-
-#: A numerical null space whose gap σ_{nonzero}/σ_{zero} is below this is ambiguous.
-MIN_GAP = 1e3
-
-#: With ``rank_rtol=None`` ("auto") a drop by at least MIN_GAP between consecutive
-#: singular values below AUTO_MAX_RTOL·σ_max also ends the range: packings from MD at
-#: reduced pressure p have an approximate self-stress with σ ~ 1/p (Sec. VI.B).
-AUTO_MAX_RTOL = 1e-3
+from ..tolerances import AUTO_MAX_RTOL, MAX_SPARSE_STRESSES, MIN_GAP, RANK_RTOL, SPARSE_EIG_FLOOR
 
 
 def numerical_rank(s, rank_rtol=None, floor=RANK_RTOL):
@@ -207,15 +196,6 @@ class SparseSpectrum:
     complete: bool  # False when every computed eigenvalue was zero (more may exist)
     zero_rtol: float = 0.0
 
-
-#: Eigenvalues of AᵀA/σ_max² are accurate to ~1e-16 absolute, so singular values below
-#: ~1e-8 σ_max cannot be told apart through AᵀA: the sparse route's rank threshold is
-#: max(rank_rtol, sqrt(SPARSE_EIG_FLOOR)) = 1e-7 by default.
-SPARSE_EIG_FLOOR = 1e-14
-
-#: The sparse route resolves at most this many self-stresses (eigsh with k this large
-#: is slower than the dense SVD of the packings that have them).
-MAX_SPARSE_STRESSES = 1536
 
 
 def sigma_max_estimate(AtA, iters=60):

@@ -52,14 +52,11 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from ..errors import InvalidPackingError
-from ..geometry.contacts import ContactNetwork, contact_network
-from ..pipeline.witness import move
-from ..packing import Packing, dof_model
+from ..errors import InvalidPackingError, SnapError
+from ..geometry.contacts import ContactNetwork, contact_network, pair_key
+from ..packing import Packing, dof_model, local_width, move
 from ..rigidity.assembly import assemble
-
-#: Converged when every contact has |ζ| ≤ tol and ‖A f‖ ≤ tol · ‖|A| |f|‖.
-SNAP_TOL = 1e-13
+from ..tolerances import POLISH_ZETA, SNAP_MAX_STEP, SNAP_TOL
 
 #: Newton iterations per active-set round before giving up.
 MAX_ITER = 25
@@ -68,19 +65,9 @@ MAX_ITER = 25
 #: inconsistent (quadratic convergence gains far more per step).
 STALL_ITER = 4
 
-#: When the optimality system stalls with every |ζ| below this, the geometry is at
-#: the (degenerate) jamming point up to POLISH_ZETA and Gauss–Newton on ζ = 0 alone
-#: closes the last gaps; the reported multipliers are then the least-squares stress.
-POLISH_ZETA = 1e-9
-
 #: Active-set rounds (contacts dropped for negative multipliers / added for overlaps).
 MAX_ROUNDS = 4
 
-#: Largest step, relative to the smallest semiaxis (translations) or in radians
-#: (rotations) and log-size: longer Newton steps are shortened to this (damped
-#: Newton), at most MAX_DAMPED times in a round — snapping is a small correction,
-#: never a rearrangement.
-MAX_STEP = 0.05
 MAX_DAMPED = 10
 
 #: Most QPs of the SQP fallback (``method="sqp"``, or ``"auto"`` after Newton fails;
@@ -89,9 +76,6 @@ SQP_MAX_ITER = 200
 
 METHODS = ("auto", "newton", "sqp")
 
-
-class SnapError(InvalidPackingError):
-    """The jamming point of the contact network could not be found near the packing."""
 
 
 @dataclass(frozen=True)
@@ -257,7 +241,7 @@ def _solve_network(packing, contact_list, f0, grow, tol, max_iter, amin):
     current = packing.replace(contacts=contact_list)
     dof = dof_model(current.replace(frozen=solve_frozen), remove_global_translations=pin)
     d = packing.dim
-    total = np.zeros((packing.n, d + (1 if d == 2 else 3)))
+    total = np.zeros((packing.n, local_width(d)))
     log_scale = 0.0
     f = None if f0 is None else np.asarray(f0, dtype=float)
     history = []
@@ -305,8 +289,8 @@ def _solve_network(packing, contact_list, f0, grow, tol, max_iter, amin):
         big = max(np.abs(local[:, :d]).max() / amin, np.abs(local[:, d:]).max(), abs(dt))
         if not np.isfinite(big):
             raise SnapError(f"snap_to_contact: Newton step {it + 1} is not finite")
-        if big > MAX_STEP:  # damped Newton: at most MAX_STEP per step, far from the optimum
-            damp = MAX_STEP / big
+        if big > SNAP_MAX_STEP:  # damped Newton: at most SNAP_MAX_STEP per step, far from the optimum
+            damp = SNAP_MAX_STEP / big
             local, dt, df = local * damp, dt * damp, df * damp
             damped += 1
             if damped > MAX_DAMPED:
@@ -335,7 +319,7 @@ def _newton_rounds(packing, contact_list, f0, grow, tol, max_iter, amin):
     dropped, added, history = [], [], []
     readded = set()
     steps = 0
-    total = np.zeros((packing.n, packing.dim + (1 if packing.dim == 2 else 3)))
+    total = np.zeros((packing.n, local_width(packing.dim)))
     log_scale = 0.0
     for _round in range(MAX_ROUNDS):
         current, f, dlog, dloc, hist, n_steps = _solve_network(
@@ -413,7 +397,7 @@ def snap_to_contact(packing: Packing, *, contacts=None, forces=None, tol: float 
         No contacts, every particle frozen, or bad ``tol``/``max_iter``/``forces``/
         ``method``/``sqp_max_iter``.
     SnapError
-        Newton: no convergence, a step larger than ``MAX_STEP``, a singular system, or an
+        Newton: no convergence, a step larger than ``SNAP_MAX_STEP``, a singular system, or an
         active set still changing after ``MAX_ROUNDS`` rounds.  SQP (and ``"auto"`` when
         both fail): no jamming point found within ``sqp_max_iter`` QPs, or the trust
         region collapsed; the message gives both reasons.
@@ -451,7 +435,7 @@ def snap_to_contact(packing: Packing, *, contacts=None, forces=None, tol: float 
     grow = ~packing.frozen
     amin = float(packing.semiaxes.min())
     newton_error, used, sqp_iters = None, "newton", 0
-    total_sqp = np.zeros((packing.n, packing.dim + (1 if packing.dim == 2 else 3)))
+    total_sqp = np.zeros((packing.n, local_width(packing.dim)))
     log_sqp = 0.0
     out = None
     if method in ("auto", "newton"):
@@ -474,8 +458,8 @@ def snap_to_contact(packing: Packing, *, contacts=None, forces=None, tol: float 
     total = total + total_sqp
     log_scale += log_sqp
     if used == "sqp":  # contact changes relative to the input list
-        old = {snap_sqp.pair_key(*cc): cc for cc in contact_list}
-        new = {snap_sqp.pair_key(*cc): cc for cc in final_list}
+        old = {pair_key(*cc): cc for cc in contact_list}
+        new = {pair_key(*cc): cc for cc in final_list}
         dropped = [old[kk] for kk in old if kk not in new]
         added = [new[kk] for kk in new if kk not in old]
     if packing.periodic and not packing.frozen.any():

@@ -22,45 +22,23 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from ..geometry.contacts import ContactNetwork, candidate_pairs, contact_network, pair_geometry
-from ..packing import dof_model
+from ..geometry.contacts import ContactNetwork, candidate_pairs, contact_network, pair_geometry, pair_key
+from ..opt.solve import solve_qp
+from ..packing import dof_model, local_width
 from ..rigidity.assembly import assemble
-from . import MAX_STEP, SnapError, _newton_rounds, move_and_grow, size_derivative
+from ..tolerances import SNAP_MAX_STEP, SQP_ACTIVE, SQP_DONE_STEP, SQP_MIN_DELTA, SQP_NEAR, SQP_T_TOL
+from . import SnapError, _newton_rounds, move_and_grow, size_derivative
 
-#: Pairs with ζ below SQP_NEAR (or 10 × the trust radius) enter each QP as constraints
-#: ζ_p + ∇ζ_pᵀ δQ + c_p δt ≥ 0; the trust radius starts at SQP_DELTA0 and never exceeds
-#: MAX_STEP (same units as MAX_STEP).  The number of QPs is bounded by
-#: ``snap.SQP_MAX_ITER`` (``sqp_max_iter``).
-SQP_NEAR = 1e-2
 SQP_DELTA0 = 1e-2
 
-#: The SQP hands over to the Newton polish once its active set (duals above
-#: SQP_ACTIVE × the largest) has not changed for two accepted steps and the last step
-#: was below SQP_POLISH_STEP (units of MAX_STEP).
-SQP_ACTIVE = 1e-6
 SQP_POLISH_STEP = 1e-4
 
-#: Trust radius below which the SQP gives up (no step of that size increases t).
-SQP_MIN_DELTA = 1e-13
-
-#: The SQP is at its end point when a QP predicts a gain in t below SQP_T_TOL (rounding
-#: of ζ) or a step below SQP_DONE_STEP; it then polishes, at most SQP_MAX_POLISH times.
-SQP_T_TOL = 1e-14
-SQP_DONE_STEP = 1e-9
 SQP_MAX_POLISH = 5
 
 #: Augmented-Lagrangian weight k of the QP model, relative to max |H(f)| / max |J_w J_wᵀ|;
 #: large enough that μ (the proximal term keeping the model concave) stays small.
 SQP_PENALTY = 1e5
 
-
-
-def pair_key(i, j, image):
-    """Canonical (i ≤ j, image) key of a pair (the same pair seen from j flips image)."""
-    image = tuple(int(v) for v in image)
-    if i > j or (i == j and image < tuple(-v for v in image)):
-        return int(j), int(i), tuple(-v for v in image)
-    return int(i), int(j), image
 
 
 def _pairs_network(packing, i, j, image):
@@ -132,31 +110,21 @@ def _dof_scale(dof, dim, amin):
 
 def _solve_qp(Kq, lin, A, c, zeta, bound):
     """min −δt + linᵀx + ½ xᵀ Kq x over x = (δQ, δt)  s.t.  ζ + Aᵀ δQ + c δt ≥ 0,
-    |x| ≤ bound (Clarabel).
+    |x| ≤ bound (through the solve layer, `jamcert.opt.solve.solve_qp`).
 
     Returns (δQ, δt, duals of the pair constraints) or None when not solved.
     """
-    import clarabel
-
     n, m = A.shape
     nv = n + 1
-    P = sp.triu(Kq, format="csc")
     q = np.array(lin, dtype=float)
     q[-1] -= 1.0
     G = sp.vstack([sp.hstack([-A.T, -sp.csc_matrix(c[:, None])]),
                    sp.identity(nv), -sp.identity(nv)], format="csc")
     h = np.concatenate([zeta, bound, bound])
-    settings = clarabel.DefaultSettings()
-    settings.verbose = False
-    settings.max_iter = 200
-    solver = clarabel.DefaultSolver(P, q, G, h, [clarabel.NonnegativeConeT(m + 2 * nv)],
-                                    settings)
-    sol = solver.solve()
-    if str(sol.status) not in ("Solved", "AlmostSolved"):
+    res = solve_qp(Kq, q, G, h, max_iter=200)
+    if res.x is None:
         return None
-    x = np.asarray(sol.x)
-    z = np.asarray(sol.z)[:m]
-    return x[:n], float(x[n]), np.maximum(z, 0.0)
+    return res.x[:n], float(res.x[n]), res.z[:m]
 
 
 def _trial(current, dof, grow, amin, H, dQ, dt):
@@ -195,7 +163,7 @@ def sqp(packing, contact_list, f0, grow, tol, max_iter, amin, sqp_max_iter):
     current = packing
     allnet = _all_pairs(current)
     current, log_scale, allnet = _restore(current, grow, allnet)  # (no-op: input checked)
-    total = np.zeros((packing.n, d + (1 if d == 2 else 3)))
+    total = np.zeros((packing.n, local_width(d)))
     delta, mu = SQP_DELTA0, None
     history, stable, last_active, polish_error, polishes = [], 0, None, None, 0
     for it in range(sqp_max_iter):
@@ -259,7 +227,7 @@ def sqp(packing, contact_list, f0, grow, tol, max_iter, amin, sqp_max_iter):
             log_scale += actual
             total += local
             if step >= 0.99 * delta and (pred <= 0 or actual >= 0.75 * pred):
-                delta = min(2.0 * delta, MAX_STEP)
+                delta = min(2.0 * delta, SNAP_MAX_STEP)
             stable = stable + 1 if active == last_active else 0
             last_active = active
         else:

@@ -7,6 +7,15 @@ H_k = k A A^T - H(f) used by the second-order jamming test of Donev et al. (2007
 See docs/verify.md.
 """
 
+from .interval import (
+    check_interval,
+    interval_add,
+    interval_div,
+    interval_mul,
+    interval_sqr,
+    interval_sqrt,
+    interval_sub,
+)
 from .matrix_enclosure import (
     DEFAULT_K_GRID,
     PAPER_K,
@@ -16,15 +25,6 @@ from .matrix_enclosure import (
     enclose_stress_matrix,
     prove_jammed,
     reference_stiffness,
-)
-from .interval import (
-    check_interval,
-    interval_add,
-    interval_div,
-    interval_mul,
-    interval_sqr,
-    interval_sqrt,
-    interval_sub,
 )
 from .proof import Proof, certified_lower_bound, prove_positive_definite
 

@@ -17,7 +17,9 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from ..errors import JamcertError
+from ..errors import EnclosureError
+from ..packing import Shape, symmetry_axis_index
+from ..tolerances import BASIS_MATCH_TOL
 from .pw_interval import (
     IV_LAMBDA_FLOAT,
     IV_NAN,
@@ -30,7 +32,6 @@ from .pw_interval import (
     reduced_enclosure_batch,
     sum_radii_sorted,
 )
-from ..packing import Shape, symmetry_axis_index
 
 __all__ = ["DerivativeEnclosure", "derivative_enclosure", "derivative_radii", "EnclosureError"]
 
@@ -41,14 +42,6 @@ _FLAG_TEXT = {
     IV_NAN: "a non-finite value appeared in the enclosure",
 }
 
-#: A spheroid basis column from the DOF model must match the interval rotation column
-#: to this absolute tolerance (both are unit vectors computed from the same quaternion;
-#: a mismatch means the DOF model changed and the enclosure would describe other bases).
-BASIS_MATCH_TOL = 1e-12
-
-
-class EnclosureError(JamcertError, RuntimeError):
-    """The derivative enclosure failed for some contact (the message names it)."""
 
 
 @dataclass(frozen=True, eq=False)

@@ -18,6 +18,7 @@ import numba
 import numpy as np
 import scipy.sparse as sp
 
+from ..tolerances import DEFAULT_K_GRID, PAPER_K
 from .interval import iadd, imul, isub, lohi_to_midrad, midrad_to_lohi
 from .proof import BISECTION_RTOL, Proof, certified_lower_bound, prove_positive_definite
 
@@ -32,12 +33,6 @@ __all__ = [
     "reference_stiffness",
 ]
 
-# Geometric grid of stiffnesses tried by choose_k, as multiples of the reference
-# stiffness k_ref = max|H(f)| / max|A A^T| (scale-free): 10^0 ... 10^8 brackets the
-# paper's k = 10^6 (Sec. VIII.B, where k_ref ~ 1) by two decades on each side.
-DEFAULT_K_GRID = tuple(10.0**e for e in range(0, 9))
-# The paper's stiffness (Sec. VIII.B), tried first by prove_jammed, times k_ref.
-PAPER_K = 1e6
 # Bisection iterations per k inside choose_k: 2^-12 of the bracket is enough to
 # rank the k's (the final k is re-certified with the full default).
 CHOOSE_K_MAX_ITER = 12

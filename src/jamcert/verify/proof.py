@@ -16,6 +16,7 @@ import numpy as np
 import scipy.linalg.lapack as lapack
 import scipy.sparse as sp
 
+from ..tolerances import BISECTION_RTOL, RUMP_RETRY_MARGIN, RUMP_SHIFT_FACTOR
 from .cholesky import (
     STATUS_NONFINITE,
     STATUS_PROVED,
@@ -36,19 +37,6 @@ __all__ = ["Proof", "prove_positive_definite", "certified_lower_bound"]
 
 METHODS = ("rump", "interval_cholesky", "both")
 ORDERINGS = ("amd", "rcm", "natural")
-# Safety factor on Rump's shift c over the a-priori error bound (diagonal of A, our
-# AMD row counts).  Soundness never depends on it (sigma is checked a posteriori);
-# it only trades proofs of tiny margins (c small) against a retry when CHOLMOD's
-# supernodal padding makes the actual row counts larger.  1.25 measured: one retry
-# was never needed on the benchmark matrices; 2.0 lost a factor 2 in the smallest
-# provable lambda_min.
-RUMP_SHIFT_FACTOR = 1.25
-# Relative margin of the retry shift over the a-posteriori error of the first try.
-RUMP_RETRY_MARGIN = 2.0**-10
-# Default relative tolerance of the bisection on shifts (certified_lower_bound): the
-# bound is within ~0.1% of the best one the method can certify; tighter costs more
-# factorisations for no practical gain.
-BISECTION_RTOL = 1e-3
 # Default cap on factorisations in the bisection (2^-30 of the bracket).
 BISECTION_MAX_ITER = 30
 

@@ -44,10 +44,11 @@ from math import factorial
 import numba as nb
 import numpy as np
 
-from . import interval as _iv
-from .interval import add_down, add_up, mul_up
 from ..geometry.pw import FLAG_OK, pw_lambda
 from ..geometry.pw import _inv_sym as _inv_sym_float
+from ..packing import n_rotations
+from . import interval as _iv
+from .interval import add_down, add_up, mul_up
 
 _jit = nb.njit(cache=True, nogil=True)
 
@@ -650,7 +651,7 @@ def iv_pair_derivatives(r, PA, PB, lam0, grad, hess):
     flag : int
     """
     d = r.shape[0]
-    nr = 1 if d == 2 else 3
+    nr = n_rotations(d)
     nl = d + nr
     nv = 2 * nl
     llo, lhi, flag = iv_lambda(r, PA, PB, lam0)

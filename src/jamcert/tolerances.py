@@ -1,0 +1,257 @@
+"""Every decision threshold of jamcert, named for what it decides, with the measurement or
+argument that set it.  One home: modules import these names, none defines its own.
+
+Imports nothing from jamcert (every layer may import it).  Values are plain floats, ints
+and tuples so that numba kernels can read them as compile-time constants.
+"""
+
+# ──── Packing ─────────────────────────────────────────────────────────────────
+
+#: Relative tolerance under which two semiaxes count as equal when detecting the
+#: shape class.  Deliberately tiny (DESIGN.md): near-spheres with α − 1 ≈ 1e-6 are a
+#: regime the paper studies, and calling them spheres would change the verdict.
+SHAPE_RTOL = 1e-14
+
+#: Quaternions whose norm differs from 1 by more than this are normalised with a warning.
+QUATERNION_NORM_TOL = 1e-12
+
+# ──── Contacts ────────────────────────────────────────────────────────────────
+
+#: Default contact tolerance on ζ.  Canonical scenes built exactly have |ζ| ~ 1e-15;
+#: MD packings at reduced pressure p have gaps ~ 1/p, so pass ``tol`` ≈ 10/p for them.
+DEFAULT_CONTACT_TOL = 1e-9
+
+#: Candidate pairs are those whose bounding spheres come within this fraction of their
+#: radii sum; the non-contacts among them are reported as "near" pairs.
+NEAR_MARGIN = 0.25
+
+# ──── Null spaces ─────────────────────────────────────────────────────────────
+
+#: Singular values below RANK_RTOL · σ_max count as zero.  Exactly constructed scenes
+#: give ~1e-15; MD packings at reduced pressure 1e6–1e9 give the self-stress singular
+#: value 3–6 decades below the next one (paper Sec. VI.B), so 1e-9 separates both.
+RANK_RTOL = 1e-9
+
+#: A numerical null space whose gap σ_{nonzero}/σ_{zero} is below this is ambiguous.
+MIN_GAP = 1e3
+
+#: With ``rank_rtol=None`` ("auto") a drop by at least MIN_GAP between consecutive
+#: singular values below AUTO_MAX_RTOL·σ_max also ends the range: packings from MD at
+#: reduced pressure p have an approximate self-stress with σ ~ 1/p (Sec. VI.B).
+AUTO_MAX_RTOL = 1e-3
+
+#: Eigenvalues of AᵀA/σ_max² are accurate to ~1e-16 absolute, so singular values below
+#: ~1e-8 σ_max cannot be told apart through AᵀA: the sparse route's rank threshold is
+#: max(rank_rtol, sqrt(SPARSE_EIG_FLOOR)) = 1e-7 by default.
+SPARSE_EIG_FLOOR = 1e-14
+
+#: The sparse route resolves at most this many self-stresses (eigsh with k this large
+#: is slower than the dense SVD of the packings that have them).
+MAX_SPARSE_STRESSES = 1536
+
+# ──── LP re-checks ────────────────────────────────────────────────────────────
+
+#: Relative primal residual (equalities and inequality violations). Clarabel's
+#: default ``tol_feas`` is 1e-8; one decade of margin for the recomputation in
+#: a different norm (∞ here, 2-norm scaled in Clarabel).
+PRIMAL_RTOL = 1e-7
+
+#: Relative dual residual ``‖c + A_eqᵀy + Gᵀz‖∞`` and sign violation of ``z``.
+#: Looser than PRIMAL_RTOL: Clarabel checks its 1e-8 in the equilibrated space,
+#: and its "optimal" answers to LP (13) on jittered triangular nets measured
+#: 1.2e-7 (N_f = 648) and 1.7e-7 (N_f = 2888) here, unscaled.
+DUAL_RTOL = 1e-6
+
+#: Relative duality gap ``|cᵀx − (−b_eqᵀy − hᵀz)| / (1 + |p| + |d|)``. Clarabel's
+#: default ``tol_gap_rel`` is 1e-8, plus one decade.
+GAP_RTOL = 1e-7
+
+#: Relative complementarity ``max_i |z_i (h − Gx)_i| / (1 + |p| + |d|)``.
+COMPL_RTOL = 1e-7
+
+#: Relative stationarity residual of a Farkas certificate normalised to
+#: ``b_eqᵀy + hᵀz = −1``. Interior-point certificates are approximate: measured
+#: 1.9e-6 (Clarabel) and 5.9e-6 (OSQP) on 6×9 random LP (13) instances, 1e-16
+#: for HiGHS. A certificate is a numerical statement only; witnesses (flexes)
+#: derived from it are checked separately.
+FARKAS_RTOL = 1e-5
+
+#: Classification threshold on ε* of LP (13) with the normalisation eᵀf = M
+#: (mean force 1): "strict" above, "none" below −tol, "non_strict" between.
+#: Ten times the solvers' 1e-8 accuracy on ε; a contact carrying less than 1e-7
+#: of the mean force cannot be told from an unstressed one by these solvers.
+STRESS_EPS_TOL = 1e-7
+
+#: A flex q is strict on contact c when (Aᵀq)_c > FLEX_RTOL · (|A|ᵀ|q|)_c, i.e.
+#: clearly above the LP's 1e-8 accuracy relative to the size of the terms.
+#: The same threshold, relative to the largest value the boxed LP can reach,
+#: decides "a flex exists" from an LP objective.
+FLEX_RTOL = 1e-7
+
+#: A contact is active under load when f_c > ACTIVE_RTOL · max(f) (LP (21)).
+#: Interior-point solvers leave inactive forces at ~1e-9 · max(f).
+ACTIVE_RTOL = 1e-7
+
+# ──── Pre-stress SDP ──────────────────────────────────────────────────────────
+
+#: method="auto" solves the SDP directly up to this many floppy modes, and uses
+#: the cutting plane beyond. Measured on 2 shared cores (see docs/lp_sdp.md):
+#: direct Clarabel 0.1 s at n = 30, 2 s at n = 60, 23 s at n = 100 (DESIGN.md:
+#: 128 s at 150); the cutting plane 0.5–2 s at n = 60 and 0.45 s (3 iterations)
+#: against 23 s direct on the 10×10 rectangular lattice (n = 64, n_ss = 16).
+SDP_DIRECT_MAX_N = 40
+
+#: t counts as positive (pre-stress stable) only when t > SDP_EIG_RTOL · ‖Σ w_k G_k‖₂.
+#: LAPACK's symmetric eigensolvers have backward error ~ n·eps·‖X‖ (≈ 2e-13 at
+#: n = 1000); 1e-10 keeps a ≥ 500× margin up to n ≈ 2000. It is a floating-point
+#: statement only: rigorous proofs are the verify module's job.
+SDP_EIG_RTOL = 1e-10
+
+#: A returned f with min f ≥ −SDP_F_NEG_TOL (mean force 1) is taken as feasible
+#: before repair. Interior-point SDP solvers return f ≈ −1e-9 on the boundary.
+SDP_F_NEG_TOL = 1e-7
+
+#: The returned f is pushed (by a convex combination with the strictly positive
+#: f₀ of LP (13)) to min f ≥ SDP_F_STRICT_TOL when it is smaller, so that f is a
+#: strict self-stress; SDP_F_STRICT_TOL is above lp.STRESS_EPS_TOL.
+SDP_F_STRICT_TOL = 1e-6
+
+#: The cutting-plane method stops when (t_upper − t_lower) ≤ SDP_CP_GAP_RTOL · ‖Σ w_k G_k‖₂.
+#: Small SDPs are solved to ~1e-8 by Clarabel; 1e-6 leaves two decades.
+SDP_CP_GAP_RTOL = 1e-6
+
+#: G_k must be symmetric to within SDP_SYM_RTOL · ‖G_k‖_max (then they are symmetrised).
+SDP_SYM_RTOL = 1e-10
+
+#: S must have full column rank: σ_min(S) > SDP_S_RANK_RTOL · σ_max(S). With dependent
+#: columns w is unbounded along null(S) and the SDP need not be bounded.
+SDP_S_RANK_RTOL = 1e-10
+
+# ──── Certification ───────────────────────────────────────────────────────────
+
+#: Relative size (to max |eig|, and to ‖H‖) below which an eigenvalue of H_V counts as 0.
+HV_EIG_RTOL = 1e-9
+
+#: A self-stress entry below −STRESS_SIGN_RTOL·max|f| makes a unique self-stress
+#: "of both signs"; entries within ±STRESS_SIGN_RTOL·max|f| count as zero.
+STRESS_SIGN_RTOL = 1e-8
+
+#: LP (13) is written in the self-stress basis (f = S w) up to this many stresses; the
+#: triangular 32x32 lattice (1026 stresses) took 98 s that way.
+LP13_BASIS_MAX = 64
+
+#: Above this N_f the null spaces are counted by the sparse route first (a dense SVD of
+#: the 32x32 triangular lattice, N_f = 2046, took 16 s, the sparse route 0.3 s); the dense
+#: SVD is still used up to DENSE_DOF_LIMIT when H_V or the SDP needs the floppy basis.
+SPARSE_FIRST_DOF = 1000
+
+#: Largest N_f for which the dense SVD route is used (SVD of 5000 × 5000 ≈ 30 s here).
+DENSE_DOF_LIMIT = 5000
+
+#: Largest |ζ| over the contacts above which the summary suggests snapping (exactly
+#: constructed packings touch to ~1e-15; MD packings at pressure p are open by ~1/p).
+OPEN_CONTACT_HINT = 1e-9
+
+# ──── Witness motions ─────────────────────────────────────────────────────────
+
+#: Witness motions are tried as computed (None), then rounded to these many significant
+#: digits (see `_witness`): 8 removes rounding noise; 3 also removes small admixtures of
+#: other modes from eigenvectors of a degenerate H_V (e.g. lattices).
+WITNESS_ROUND_DIGITS = (None, 8, 3)
+
+#: Path parameters at which a witness is checked, relative to a motion normalised so
+#: that its largest displacement is one particle size (translations) or one radian.
+WITNESS_TIMES = (1e-2, 3e-3, 1e-3, 3e-4)
+
+#: A contact counts as opened at time t when ζ(t) exceeds this (ζ is ~1e-16 accurate).
+WITNESS_OPEN_TOL = 1e-14
+
+# ──── Proofs ──────────────────────────────────────────────────────────────────
+
+# Geometric grid of stiffnesses tried by choose_k, as multiples of the reference
+# stiffness k_ref = max|H(f)| / max|A A^T| (scale-free): 10^0 ... 10^8 brackets the
+# paper's k = 10^6 (Sec. VIII.B, where k_ref ~ 1) by two decades on each side.
+DEFAULT_K_GRID = tuple(10.0**e for e in range(0, 9))
+
+# The paper's stiffness (Sec. VIII.B), tried first by prove_jammed, times k_ref.
+PAPER_K = 1e6
+
+# Safety factor on Rump's shift c over the a-priori error bound (diagonal of A, our
+# AMD row counts).  Soundness never depends on it (sigma is checked a posteriori);
+# it only trades proofs of tiny margins (c small) against a retry when CHOLMOD's
+# supernodal padding makes the actual row counts larger.  1.25 measured: one retry
+# was never needed on the benchmark matrices; 2.0 lost a factor 2 in the smallest
+# provable lambda_min.
+RUMP_SHIFT_FACTOR = 1.25
+
+# Relative margin of the retry shift over the a-posteriori error of the first try.
+RUMP_RETRY_MARGIN = 2.0**-10
+
+# Default relative tolerance of the bisection on shifts (certified_lower_bound): the
+# bound is within ~0.1% of the best one the method can certify; tighter costs more
+# factorisations for no practical gain.
+BISECTION_RTOL = 1e-3
+
+#: A spheroid basis column from the DOF model must match the interval rotation column
+#: to this absolute tolerance (both are unit vectors computed from the same quaternion;
+#: a mismatch means the DOF model changed and the enclosure would describe other bases).
+BASIS_MATCH_TOL = 1e-12
+
+# ──── Snap ────────────────────────────────────────────────────────────────────
+
+#: Converged when every contact has |ζ| ≤ tol and ‖A f‖ ≤ tol · ‖|A| |f|‖.
+SNAP_TOL = 1e-13
+
+#: When the optimality system stalls with every |ζ| below this, the geometry is at
+#: the (degenerate) jamming point up to POLISH_ZETA and Gauss–Newton on ζ = 0 alone
+#: closes the last gaps; the reported multipliers are then the least-squares stress.
+POLISH_ZETA = 1e-9
+
+#: Largest step, relative to the smallest semiaxis (translations) or in radians
+#: (rotations) and log-size: longer Newton steps are shortened to this (damped
+#: Newton), at most MAX_DAMPED times in a round — snapping is a small correction,
+#: never a rearrangement.
+SNAP_MAX_STEP = 0.05
+
+#: Pairs with ζ below SQP_NEAR (or 10 × the trust radius) enter each QP as constraints
+#: ζ_p + ∇ζ_pᵀ δQ + c_p δt ≥ 0; the trust radius starts at SQP_DELTA0 and never exceeds
+#: SNAP_MAX_STEP (same units as SNAP_MAX_STEP).  The number of QPs is bounded by
+#: ``snap.SQP_MAX_ITER`` (``sqp_max_iter``).
+SQP_NEAR = 1e-2
+
+#: The SQP hands over to the Newton polish once its active set (duals above
+#: SQP_ACTIVE × the largest) has not changed for two accepted steps and the last step
+#: was below SQP_POLISH_STEP (units of SNAP_MAX_STEP).
+SQP_ACTIVE = 1e-6
+
+#: Trust radius below which the SQP gives up (no step of that size increases t).
+SQP_MIN_DELTA = 1e-13
+
+#: The SQP is at its end point when a QP predicts a gain in t below SQP_T_TOL (rounding
+#: of ζ) or a step below SQP_DONE_STEP; it then polishes, at most SQP_MAX_POLISH times.
+SQP_T_TOL = 1e-14
+
+SQP_DONE_STEP = 1e-9
+
+# ──── Generator ───────────────────────────────────────────────────────────────
+
+#: Relative gap (in units of the pair's bounding radius) below which the conservative
+#: advancement declares contact.  Positions are ~1e-16 relative to a box of ~10-100
+#: diameters, so 1e-12 leaves three to four digits of headroom at p = 1e9 (gaps ~1e-9).
+MD_CONTACT_TOL = 1e-12
+
+#: Below this relative gap (units of R) a separating pair advances by step doubling
+#: instead of h / V steps (the sign of ζ is checked at every step).
+MD_SEPARATION_DOUBLING_GAP = 1e-3
+
+#: A gap in the sorted collision counts separates contacts from other pairs only when
+#: the counts on its two sides differ by at least this factor.  Contact counts are
+#: broad (∝ force, and forces are roughly exponentially distributed), so neighbouring
+#: counts among contacts differ by far less; non-contact pairs at reduced pressure p
+#: collide ~p times less often.
+COUNT_GAP_RATIO = 8.0
+
+# ──── Pictures ────────────────────────────────────────────────────────────────
+
+#: Motion components below this fraction of the largest one are not drawn.
+PLOT_MOTION_RTOL = 1e-9
