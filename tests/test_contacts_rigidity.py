@@ -108,6 +108,11 @@ def chain_packing(d, seed, n=5):
 
 
 # -------------------------------------------------------------------------- helpers
+#: Agreement of two compilations of the same PW formulas (batch and single-pair kernels):
+#: ~200 flops of a well-conditioned formula give ≤ 1e-13 relative; a decade of margin.
+KERNEL_RTOL = 1e-12
+
+
 def brute_force_contacts(p, tol, reach=3):
     return {k: z for k, z in naive_pair_zetas(p, reach=reach).items() if z <= tol}
 
