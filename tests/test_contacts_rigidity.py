@@ -490,3 +490,39 @@ def test_scaling_invariance(seed, d, log_s):
     scale = np.ones(sys.dof.n_dof)
     scale[tr_all] = s  # H in units: trans–trans 1/s², trans–rot 1/s
     np.testing.assert_allclose(H2 * np.outer(scale, scale), H, atol=INV_RTOL * np.abs(H).max())
+
+
+def test_duplicate_contacts_are_merged_with_a_warning():
+    """[j, i, −n] beside [i, j, n], or the same entry twice, is one pair (issue 10): counted
+    twice it doubled the pair's stress (Fig. 5 had 5 contacts and 2 self-stresses)."""
+    import jamcert
+    from jamcert.errors import InputWarning
+    from jamcert.scenes import scene
+
+    p = scene("fig5")
+    a, b, n = p.contacts[0]
+    dup = p.replace(contacts=list(p.contacts) + [(b, a, tuple(-v for v in n)), p.contacts[1]])
+    with pytest.warns(InputWarning, match=r"2 duplicate contact\(s\) merged"):
+        net = contact_network(dup)
+    assert net.m == 3
+    ref = jamcert.certify(p)
+    with pytest.warns(InputWarning):
+        cert = jamcert.certify(dup)
+    assert (cert.verdict, cert.order, cert.n_contacts, cert.n_stresses) == ("jammed", 2, 3, 1)
+    assert cert.max_eig_HV == pytest.approx(ref.max_eig_HV, rel=1e-12)
+
+
+def test_unlisted_touching_pairs_are_reported():
+    """An explicit contact list that leaves out touching pairs: the network names them."""
+    from jamcert.scenes import scene
+
+    p = scene("fig5")
+    net = contact_network(p)
+    assert net.unlisted == {} or net.unlisted["i"].size == 0
+    short = contact_network(p.replace(contacts=list(p.contacts[:1])))
+    assert short.m == 1
+    got = {naive_canonical(a, b, n) for a, b, n in
+           zip(short.unlisted["i"], short.unlisted["j"], short.unlisted["image"], strict=True)}
+    assert got == {naive_canonical(*c) for c in p.contacts[1:]}
+    assert np.all(np.abs(short.unlisted["zeta"]) <= 1e-9)
+    assert contact_network(p.replace(contacts=None)).unlisted == {}

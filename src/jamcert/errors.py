@@ -37,3 +37,8 @@ class EnclosureError(JamcertError, RuntimeError):
 
 class InaccurateSolveWarning(RuntimeWarning):
     """A solve ended without a verified answer (status ``inaccurate``/``error``)."""
+
+
+class InputWarning(UserWarning):
+    """The input was accepted with a change the user should know of (e.g. duplicate
+    contacts merged); the message names the field and the entries."""

@@ -14,12 +14,13 @@ listing them.  Pairs of two frozen particles are dropped.
 from __future__ import annotations
 
 import itertools
-from dataclasses import dataclass, replace
+import warnings
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.spatial import cKDTree
 
-from ..errors import InvalidPackingError, OverlapError
+from ..errors import InputWarning, InvalidPackingError, OverlapError
 from ..tolerances import DEFAULT_CONTACT_TOL, NEAR_MARGIN
 from .pw import FLAG_COINCIDENT, FLAG_NO_CONVERGENCE, pw_contact_batch
 
@@ -42,6 +43,11 @@ class ContactNetwork:
         The closest non-contact candidate pairs (``i, j, image, zeta, gap``), sorted by ζ.
     tol, gap_tol : float or None
         The tolerances used.
+    unlisted : dict of arrays
+        With an explicit contact list: the candidate pairs (``i, j, image, zeta``) that
+        touch (|ζ| ≤ tol, or gap ≤ gap_tol) but are not in the list — the list then
+        leaves out constraints the geometry has, so a motion "unjamming" it proves nothing.
+        Empty for detected networks.
     """
 
     i: np.ndarray
@@ -55,6 +61,7 @@ class ContactNetwork:
     near: dict
     tol: float
     gap_tol: float | None
+    unlisted: dict = field(default_factory=dict)
 
     @property
     def m(self) -> int:
@@ -260,7 +267,9 @@ def contact_network(packing, *, tol=DEFAULT_CONTACT_TOL, gap_tol=None, n_near=10
                 + (" ..." if len(pairs) > 5 else ""),
                 pairs,
             )
+    unlisted = {}
     if packing.contacts is not None:
+        packing = _merge_duplicate_contacts(packing)
         sel = _match_explicit(packing, ci, cj, cn)
         if np.any(sel < 0):
             # explicit contacts that are not even candidates: evaluate them directly
@@ -277,10 +286,10 @@ def contact_network(packing, *, tol=DEFAULT_CONTACT_TOL, gap_tol=None, n_near=10
             is_contact[sel] = True
             idx = sel[~both_frozen[sel]]
             net_arrays = (ci[idx], cj[idx], cn[idx], zeta[idx], lam[idx], gap[idx], normal[idx], point[idx])
+        touching = _touching(zeta, gap, tol, gap_tol) & ~is_contact & ~both_frozen
+        unlisted = {"i": ci[touching], "j": cj[touching], "image": cn[touching], "zeta": zeta[touching]}
     else:
-        is_contact = zeta <= tol
-        if gap_tol is not None:
-            is_contact |= (gap <= gap_tol) & (zeta >= -tol)
+        is_contact = _touching(zeta, gap, tol, gap_tol)
         idx = np.flatnonzero(is_contact & ~both_frozen)
         net_arrays = (ci[idx], cj[idx], cn[idx], zeta[idx], lam[idx], gap[idx], normal[idx], point[idx])
     rest = np.flatnonzero(~is_contact & ~both_frozen)
@@ -288,7 +297,35 @@ def contact_network(packing, *, tol=DEFAULT_CONTACT_TOL, gap_tol=None, n_near=10
     near = {"i": ci[rest], "j": cj[rest], "image": cn[rest], "zeta": zeta[rest], "gap": gap[rest]}
     i, j, image, z, lm, g, nrm, pt = net_arrays
     return ContactNetwork(i=i, j=j, image=image, zeta=z, lam=lm, gap=g, normal=nrm, point=pt,
-                          near=near, tol=float(tol), gap_tol=gap_tol)
+                          near=near, tol=float(tol), gap_tol=gap_tol, unlisted=unlisted)
+
+
+def _touching(zeta, gap, tol, gap_tol):
+    """The contact rule: |ζ| ≤ tol (ζ ≤ tol once overlaps are excluded), or gap ≤ gap_tol."""
+    out = zeta <= tol
+    if gap_tol is not None:
+        out |= (gap <= gap_tol) & (zeta >= -tol)
+    return out
+
+
+def _merge_duplicate_contacts(packing):
+    """The packing with each pair of its contact list once (the first entry kept, in its own
+    orientation); an `InputWarning` names the merged entries.  [i, j, n] and [j, i, −n] are
+    the same pair: counted twice they would double its stress and change the verdict."""
+    seen, keep, merged = {}, [], []
+    for k, (a, b, n) in enumerate(packing.contacts):
+        key = pair_key(a, b, n)
+        if key in seen:
+            merged.append(f"[{k}] = [{seen[key]}] {list(key[:2]) + [list(key[2])]}")
+        else:
+            seen[key] = k
+            keep.append((a, b, n))
+    if not merged:
+        return packing
+    warnings.warn(f"contact_network: {len(merged)} duplicate contact(s) merged (contacts "
+                  + "; ".join(merged[:5]) + (" ..." if len(merged) > 5 else "") + ")",
+                  InputWarning, stacklevel=3)
+    return packing.replace(contacts=keep)
 
 
 def _match_explicit(packing, ci, cj, cn):
@@ -296,6 +333,5 @@ def _match_explicit(packing, ci, cj, cn):
     lookup = {(int(a), int(b), tuple(int(v) for v in n)): k for k, (a, b, n) in enumerate(zip(ci, cj, cn))}
     out = []
     for a, b, n in packing.contacts:
-        key = (a, b, tuple(n)) if a <= b else (b, a, tuple(-v for v in n))
-        out.append(lookup.get(key, -1))
+        out.append(lookup.get(pair_key(a, b, n), -1))
     return np.array(out, dtype=np.int64)
