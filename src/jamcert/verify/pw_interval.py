@@ -46,7 +46,6 @@ import numpy as np
 
 from ..geometry.pw import FLAG_OK, pw_lambda
 from ..geometry.pw import _inv_sym as _inv_sym_float
-from ..packing import n_rotations
 from . import interval as _iv
 from .interval import add_down, add_up, mul_up
 
@@ -651,7 +650,7 @@ def iv_pair_derivatives(r, PA, PB, lam0, grad, hess):
     flag : int
     """
     d = r.shape[0]
-    nr = n_rotations(d)
+    nr = 1 if d == 2 else 3  # numba kernel: packing.n_rotations is plain Python
     nl = d + nr
     nv = 2 * nl
     llo, lhi, flag = iv_lambda(r, PA, PB, lam0)
