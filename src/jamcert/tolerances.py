@@ -152,10 +152,35 @@ DENSE_DOF_LIMIT = 5000
 #: constructed packings touch to ~1e-15; MD packings at pressure p are open by ~1/p).
 OPEN_CONTACT_HINT = 1e-9
 
+#: A self-stress passes the equilibrium re-check when ‖A f‖/(σ_max ‖f‖) is at most this
+#: many times the largest singular value counted as zero (at least RANK_RTOL): a residual
+#: MIN_GAP = 10³ times larger would lie beyond the gap that separates zero singular values.
+STRESS_RESIDUAL_FACTOR = 1e3
+
+#: Each restart after a non-strict self-stress freezes at least one idle particle, so the
+#: loop ends by itself; the bound caps the cost (every pass repeats the null spaces and
+#: LP (13)) on a network whose idle particles keep cascading — it is then inconclusive.
+MAX_RATTLER_RESTARTS = 10
+
+#: The sparse second-order route asks for the eigenvalues of H_k nearest
+#: −HK_SHIFT_RTOL·max|H(f)|: never exactly on an eigenvalue (the factorisation of
+#: H_k − σI must exist), and close to 0, where the sign that decides lies.
+HK_SHIFT_RTOL = 1e-3
+
+#: An eigenvector of H_k, projected on null(Aᵀ), is a floppy mode when
+#: ‖Aᵀq̇‖/(√max|AAᵀ| ‖q̇‖) is below this: one decade under the sparse route's own
+#: resolution of singular values (√SPARSE_EIG_FLOOR = 1e-7).
+HK_FLOPPY_RTOL = 1e-8
+
+#: The stress returned by the pre-stress SDP is f = S w, so ‖A f‖/(σ_max ‖f‖) inherits
+#: ‖A S‖ ~ 1e-15 whatever the solver's accuracy on w; a residual above the solvers' own
+#: 1e-6 accuracy means f left the self-stress space and is rejected.
+SDP_STRESS_RESIDUAL_RTOL = 1e-6
+
 # ──── Witness motions ─────────────────────────────────────────────────────────
 
 #: Witness motions are tried as computed (None), then rounded to these many significant
-#: digits (see `_witness`): 8 removes rounding noise; 3 also removes small admixtures of
+#: digits (see `witness.find_witness`): 8 removes rounding noise; 3 also removes small admixtures of
 #: other modes from eigenvectors of a degenerate H_V (e.g. lattices).
 WITNESS_ROUND_DIGITS = (None, 8, 3)
 
@@ -165,6 +190,16 @@ WITNESS_TIMES = (1e-2, 3e-3, 1e-3, 3e-4)
 
 #: A contact counts as opened at time t when ζ(t) exceeds this (ζ is ~1e-16 accurate).
 WITNESS_OPEN_TOL = 1e-14
+
+#: A candidate motion opens contact c in the expansion (9) when (Aᵀq̇)_c exceeds this
+#: times max|A|·max|q̇|, or is zero within that and the second-order term exceeds this
+#: times its largest value: rounding of a sum of O(N) terms is ~1e-13 relative, and the
+#: motion check with the exact ζ decides in the end (same argument as HV_EIG_RTOL).
+WITNESS_EXPANSION_RTOL = 1e-9
+
+#: Along the path no displacement exceeds this fraction of ζ₀ of the nearest
+#: non-contact (when ζ₀ < 1/WITNESS_GAP_FRACTION): "small t" must stay below the gaps.
+WITNESS_GAP_FRACTION = 0.1
 
 # ──── Proofs ──────────────────────────────────────────────────────────────────
 
