@@ -1,0 +1,219 @@
+"""First order (Section V.C steps 1–2): null spaces of A, the self-stress, first-order flexes.
+
+`find_null_spaces` counts self-stresses and floppy modes (dense SVD or sparse shift-invert),
+`find_self_stress` finds a non-negative self-stress (unique one, or LP (13)) and re-checks
+it, `idle_particles` names the particles a non-strict stress leaves unloaded, and
+`first_order_flex` / `rattler_flex` turn "no self-stress" into a checked unjamming motion.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from ..packing import dof_model
+from ..rigidity.assembly import assemble
+from ..rigidity.spectral import null_spaces, sparse_self_stresses
+from ..tolerances import (
+    LP13_BASIS_MAX,
+    MIN_GAP,
+    RANK_RTOL,
+    STRESS_RESIDUAL_FACTOR,
+    STRESS_SIGN_RTOL,
+)
+from .stages import Backbone, NullSpaceResult, Outcome, SelfStress, inconclusive, preceded_by
+from .witness import find_witness
+
+
+def find_null_spaces(system, *, rank_rtol, sparse_first_dof, dense_dof_limit):
+    """Self-stresses (null space of A) and floppy modes (null space of Aᵀ), Section VI.B.
+
+    Above ``sparse_first_dof`` DOFs the smaller null space is computed by shift-invert and
+    the other follows from rank-nullity (hypoconstrained packings have few stresses,
+    overconstrained ones few floppy modes); the dense SVD is used when affordable
+    (N_f ≤ ``dense_dof_limit``) and V is needed (several stresses and floppy modes).
+
+    Parameters
+    ----------
+    system : RigidSystem
+    rank_rtol : float or None
+        See `jamcert.rigidity.spectral.numerical_rank`.
+    sparse_first_dof, dense_dof_limit : int
+        `tolerances.SPARSE_FIRST_DOF` and `tolerances.DENSE_DOF_LIMIT` (arguments so that
+        a test can force the sparse route).
+
+    Returns
+    -------
+    NullSpaceResult, or Outcome (inconclusive) when the sparse null spaces of A and Aᵀ
+    disagree.
+    """
+    A = system.A
+    nf, m = A.shape
+    sparse_first = nf > sparse_first_dof
+    if sparse_first:
+        if m <= nf:
+            spec = sparse_self_stresses(A, rank_rtol=rank_rtol)
+            n_ss = spec.S.shape[1]
+            n_fl, S = nf - m + n_ss, spec.S
+            route = "sparse (shift-invert A^T A)"
+        else:
+            spec = sparse_self_stresses(A.T.tocsc(), rank_rtol=rank_rtol)
+            n_fl = spec.S.shape[1]
+            n_ss = m - nf + n_fl
+            S = sparse_self_stresses(A, rank_rtol=rank_rtol).S if n_ss <= LP13_BASIS_MAX else None
+            if S is not None and S.shape[1] != n_ss:
+                return inconclusive(1, f"the null spaces of A and A^T disagree ({S.shape[1]} stresses, "
+                                       f"{n_ss} by rank-nullity)", {})
+            route = "sparse (shift-invert A A^T)"
+        record = {"route": route, "gap": spec.gap, "rank_rtol": rank_rtol,
+                  "smallest_eigs": spec.eigenvalues.tolist()}
+        result = NullSpaceResult(n_ss, n_fl, S=S, sigma_max=spec.sigma_max, gap=spec.gap,
+                                 zero_rtol=spec.zero_rtol, complete=spec.complete)
+        # several stresses and floppy modes need V for H_V and the SDP: dense if affordable
+        sparse_first = not (n_ss > 1 and n_fl > 0 and nf <= dense_dof_limit)
+    if not sparse_first:
+        dense = null_spaces(A, rank_rtol=rank_rtol)
+        record = {"route": "dense SVD", "residuals": dense.residuals, "gap": dense.gap,
+                  "rank_rtol": rank_rtol,
+                  "sigma_min": float(dense.sigma.min()) if dense.sigma.size else None}
+        result = NullSpaceResult(dense.n_stresses, dense.n_floppy, S=dense.S, V=dense.V,
+                                 sigma_max=float(dense.sigma[0]), gap=dense.gap,
+                                 zero_rtol=dense.zero_rtol)
+    if result.complete:
+        record["zero_rtol"] = result.zero_rtol
+    return replace(result, checks={"null_spaces": record})
+
+
+def find_self_stress(backbone: Backbone, system, nulls: NullSpaceResult, *, solver, clock):
+    """Step 1 of Section V.C: a non-negative self-stress, or why there is none.
+
+    One self-stress: it is used if it has one sign (else ``not_jammed`` via
+    `first_order_flex`, unless the singular-value gap is ambiguous).  Several: LP (13) of
+    Donev et al. (2007).  The stress f (mean 1) is re-checked against A: ‖A f‖/(σ_max ‖f‖)
+    ≤ STRESS_RESIDUAL_FACTOR · max(zero_rtol, RANK_RTOL).
+
+    Returns
+    -------
+    SelfStress, or Outcome when the verdict is already decided (or undecidable).
+    """
+    A = system.A
+    m = A.shape[1]
+    checks = {}
+    if nulls.n_stresses == 0:
+        return first_order_flex(backbone, system, "no self-stress exists", solver=solver, clock=clock)
+    if nulls.n_stresses == 1:
+        s = nulls.S[:, 0]
+        s = s if s.sum() >= 0 else -s
+        if s.min() < -STRESS_SIGN_RTOL * np.abs(s).max():
+            if nulls.gap < MIN_GAP:
+                return inconclusive(1, f"the unique self-stress has both signs but the singular-value "
+                                       f"gap {nulls.gap:.3g} is ambiguous", checks)
+            return first_order_flex(backbone, system, "the unique self-stress is not non-negative",
+                                    solver=solver, clock=clock)
+        f = s * (m / s.sum())
+        kind = "strict" if f.min() > STRESS_SIGN_RTOL * f.max() else "non_strict"
+    else:
+        from ..opt import lp  # cvxpy costs ~1 s to import: only when an LP is needed
+
+        with clock("lp13"):
+            # f = S w removes the dependent rows of A f = 0, but with many stresses S is a
+            # large dense block: measured, the full form is faster beyond a few dozen (lp_sdp.md)
+            res = lp.strict_self_stress(A, S=nulls.S if nulls.n_stresses <= LP13_BASIS_MAX else None,
+                                        solver=solver)
+        checks["lp13"] = {"status": res.status, "kind": res.kind, "epsilon": res.epsilon,
+                          "message": res.message}
+        if res.kind is None or (res.f is None and res.kind != "none"):
+            return inconclusive(1, f"LP (13) left the self-stress undecided ({res.status}: {res.message})",
+                                checks)
+        if res.kind == "none":
+            return preceded_by(checks, first_order_flex(backbone, system, "LP (13): no non-negative "
+                                                        "self-stress", solver=solver, clock=clock))
+        f, kind = res.f, res.kind
+    # re-check the self-stress against the original matrix
+    af = float(np.linalg.norm(A @ f) / (np.linalg.norm(f) * max(nulls.sigma_max, 1e-300)))
+    checks["self_stress"] = {"kind": kind, "min": float(f.min()), "max": float(f.max()),
+                             "rel_residual_Af": af}
+    if af > STRESS_RESIDUAL_FACTOR * max(nulls.zero_rtol, RANK_RTOL):
+        return inconclusive(1, f"the self-stress fails the equilibrium re-check (|Af|/(|A||f|) = {af:.2g})",
+                            checks, f=f)
+    return SelfStress(f, kind, checks)
+
+
+def idle_particles(backbone: Backbone, f):
+    """Mobile particles none of whose contacts carries force in ``f``: rattlers (DESIGN.md).
+
+    Returns
+    -------
+    idle : (N,) bool array
+    n_unloaded : int
+        Contacts with |f_c| ≤ STRESS_SIGN_RTOL · max|f|.
+    """
+    sub = backbone.contacts
+    zero = np.abs(f) <= STRESS_SIGN_RTOL * np.abs(f).max()
+    loaded = np.zeros(backbone.packing.n, dtype=bool)
+    loaded[sub.i[~zero]] = True
+    loaded[sub.j[~zero]] = True
+    return (~backbone.packing.frozen) & ~loaded, int(zero.sum())
+
+
+def first_order_flex(backbone: Backbone, system, reason, *, solver, clock) -> Outcome:
+    """Not jammed at first order: a strict flex (LP (14) on all contacts), checked by motion.
+
+    ``reason`` says why there is no usable self-stress; the outcome is ``not_jammed``
+    (order 1, witness) when the flex passes `find_witness`, else ``inconclusive``.
+    """
+    from ..opt import lp
+
+    A = system.A
+    res = lp.flex_strict_on_set(A, np.ones(A.shape[1], dtype=bool), solver=solver)
+    checks = {"lp14": {"status": res.status, "epsilon": res.epsilon, "message": res.message}}
+    if res.q is not None and res.found:
+        motion, checks["witness"] = find_witness(backbone.packing, backbone.dof, backbone.contacts,
+                                                 system, res.q, clock=clock)
+        if motion is not None:
+            return Outcome("not_jammed", 1, "witness", reason + "; a strict first-order flex (LP 14) "
+                           "was checked by moving the particles", motion=motion, checks=checks)
+        why = "the LP (14) flex failed the motion check"
+    else:
+        why = f"LP (14) found no strict flex ({res.status}: {res.message})"
+    return inconclusive(1, reason + f", but {why}", checks)
+
+
+def rattler_flex(backbone: Backbone, *, solver, clock):
+    """Every mobile particle is a rattler: move the first along a strict flex of its contacts.
+
+    Returns
+    -------
+    backbone : Backbone
+        What the certificate describes: the single moved particle's DOFs, no contacts, the
+        rattlers as before.
+    outcome : Outcome
+        ``not_jammed`` (order 1, witness) or ``inconclusive`` when the motion check fails.
+    """
+    from ..opt import lp
+
+    net, rattlers = backbone.network, backbone.rattlers
+    i = int(np.flatnonzero(rattlers)[0])
+    frozen = np.ones(backbone.packing.n, dtype=bool)
+    frozen[i] = False
+    single = backbone.packing.replace(frozen=frozen)
+    dof = dof_model(single)
+    sub = net.select((net.i == i) | (net.j == i))
+    system = assemble(single, sub, dof)
+    if sub.m == 0:
+        qdot = np.zeros(dof.n_dof)
+        qdot[0] = 1.0
+    else:
+        res = lp.flex_strict_on_set(system.A, np.ones(sub.m, dtype=bool), solver=solver)
+        qdot = res.q if res.found and res.q is not None else None
+    motion, checks = None, {}
+    if qdot is not None:
+        motion, checks["witness"] = find_witness(single, dof, sub, system, qdot, clock=clock)
+    shown = Backbone(single, net, np.zeros(net.m, dtype=bool), rattlers, dof)
+    if motion is None:
+        return shown, inconclusive(1, "every mobile particle is a rattler but the motion check of "
+                                      f"particle {i} failed", checks)
+    return shown, Outcome("not_jammed", 1, "witness", "every mobile particle is a rattler (fewer than "
+                          f"d + 1 contacts); particle {i} was moved along a strict flex and checked",
+                          motion=motion, checks=checks)
