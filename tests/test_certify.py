@@ -144,12 +144,13 @@ def test_rattler_excluded_and_reported():
 def test_explicit_contacts_override_detection():
     p = scene("disk_among_three")
     net = jamcert.contact_network(p)
-    two = [(int(i), int(j)) for i, j in zip(net.i[:2], net.j[:2])]
+    two = [(int(i), int(j)) for i, j in zip(net.i[:2], net.j[:2], strict=True)]
     cert = certify(p, contacts=two)
     # with two declared contacts the disk counts as a rattler, but moving it along a flex
     # of those two runs into the undeclared third neighbour: no false "not_jammed"
     assert cert.verdict == "inconclusive" and "motion check" in cert.reason
-    assert certify(p, contacts=[(int(i), int(j)) for i, j in zip(net.i, net.j)]).verdict == "jammed"
+    every = [(int(i), int(j)) for i, j in zip(net.i, net.j, strict=True)]
+    assert certify(p, contacts=every).verdict == "jammed"
 
 
 def test_all_frozen_and_empty():
