@@ -303,6 +303,27 @@ class Packing:
         kw.update(changes)
         return Packing(**kw)
 
+    def rescaled(self, factor: float) -> Packing:
+        """A copy with every length (centres, semiaxes, box) multiplied by ``factor``.
+
+        With ``factor`` a power of two the copy is exact: every ζ, λ* and shape class is the
+        same to the bit, and so is the verdict."""
+        return self.replace(centers=self.centers * factor, semiaxes=self.semiaxes * factor,
+                            box=None if self.box is None else self.box * factor)
+
+    def length_unit(self) -> float:
+        """The median smallest semiaxis of the mobile particles (of all particles when none
+        is mobile): the length unit in which jamcert computes.
+
+        Translations and rotations share one DOF vector, so the floppy modes, H_V and the
+        motion checks depend on how a length compares with a radian; measuring lengths in a
+        particle size makes them independent of the user's unit (issue 10).  The canonical
+        scenes and the generator's packings have a unit of exactly 1."""
+        mob = ~self.frozen if (~self.frozen).any() else np.ones(self.n, dtype=bool)
+        if not mob.any():
+            return 1.0
+        return float(np.median(self.semiaxes[mob].min(axis=1)))
+
     def subset(self, keep) -> Packing:
         """The packing restricted to particles ``keep`` (indices or mask); contacts remapped."""
         keep = np.asarray(keep)

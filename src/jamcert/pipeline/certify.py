@@ -88,27 +88,34 @@ def certify(
     Certificate
     """
     clock = Stopwatch()
+    if contacts is not None:
+        packing = packing.replace(contacts=contacts)
+    # every stage computes with lengths in a particle size, so that verdicts and margins do
+    # not depend on the user's unit; the certificate reports motions in the user's units,
+    # and a proof is carried out on an exact (power-of-two) copy of the stored geometry
+    unit = packing.length_unit()
+    exact = exact_copy(packing, unit)
+    packing = packing if unit == 1.0 else packing.rescaled(1.0 / unit)
     with clock("contacts"):
-        if contacts is not None:
-            packing = packing.replace(contacts=contacts)
-        net = contact_network(packing, tol=contact_tol, gap_tol=gap_tol)
+        net = contact_network(packing, tol=contact_tol, gap_tol=None if gap_tol is None else gap_tol / unit)
     if keep_rattlers:
         rattlers = np.zeros(packing.n, dtype=bool)
         keep = np.ones(net.m, dtype=bool)
     else:
         rattlers, keep = remove_rattlers(packing.n, packing.dim, net.i, net.j, packing.frozen)
     # open "contacts" (a packing at finite pressure): the summary suggests snapping
-    checks = {"contact_zeta_max": float(np.abs(net.zeta).max()) if net.m else 0.0}
+    checks = {"contact_zeta_max": float(np.abs(net.zeta).max()) if net.m else 0.0,
+              "length_unit": unit}
     backbone = make_backbone(packing, net, rattlers, keep)
     for restart in range(MAX_RATTLER_RESTARTS + 1):
         analysis = analyse(backbone, solver=solver, rank_rtol=rank_rtol, rigorous=rigorous, k=k,
-                           clock=clock)
+                           clock=clock, proof_packing=exact)
         checks.update(analysis.outcome.checks)
         if analysis.idle is None or restart == MAX_RATTLER_RESTARTS:
             break
         # a non-strict self-stress: its idle particles are rattlers, start again
         backbone = drop_idle(packing, backbone, analysis.idle)
-    return _certificate(analysis, checks, clock.timings)
+    return _certificate(analysis, checks, clock.timings, unit)
 
 
 @dataclass(frozen=True, eq=False)
@@ -134,10 +141,12 @@ class Analysis:
     idle: np.ndarray | None = None
 
 
-def analyse(backbone: Backbone, *, solver, rank_rtol, rigorous, k, clock) -> Analysis:
+def analyse(backbone: Backbone, *, solver, rank_rtol, rigorous, k, clock, proof_packing=None) -> Analysis:
     """Section V.C on one backbone: null spaces, self-stress, first or second order, proof.
 
-    Parameters are those of `certify`; ``clock`` collects the timings.
+    Parameters are those of `certify`; ``clock`` collects the timings; ``proof_packing``
+    (see `exact_copy`) is the geometry the proof encloses when the backbone's is a rounded
+    rescaling of the stored one.
     """
     if not backbone.mobile:
         if not backbone.rattlers.any():
@@ -179,11 +188,45 @@ def analyse(backbone: Backbone, *, solver, rank_rtol, rigorous, k, clock) -> Ana
         second = hk_test if nulls.V is None else hv_test
         outcome = preceded_by(checks, second(backbone, system, nulls, f, solver=solver, clock=clock))
     if rigorous and outcome.verdict == "jammed":
-        outcome = attach_proof(outcome, backbone, system, k=k, clock=clock)
+        proved_on = (backbone, system) if proof_packing is None else exact_backbone(proof_packing, backbone)
+        outcome = attach_proof(outcome, *proved_on, k=k, clock=clock)
     return Analysis(backbone, outcome, system, nulls)
 
 
-def _certificate(analysis: Analysis, checks, timings) -> Certificate:
+def exact_copy(packing: Packing, unit: float) -> Packing | None:
+    """The stored geometry rescaled by the power of two nearest to 1/``unit`` — exact, so a
+    proof for it is a proof for the stored packing (ζ is scale-free) — or None when the
+    working copy (lengths / ``unit``) is already exact.
+
+    H_k of the two copies are congruent (translation rows scale by a constant): one is
+    positive definite iff the other is, so the proof may use the working copy's stress."""
+    power = float(2.0 ** np.round(np.log2(unit)))
+    return None if power == unit else packing.rescaled(1.0 / power)
+
+
+def exact_backbone(exact: Packing, backbone: Backbone):
+    """`backbone`'s contacts, rattlers and DOF model on the geometry ``exact`` (the same
+    particles and pairs, in the same order), with its rigidity system."""
+    p = exact.replace(frozen=backbone.packing.frozen, contacts=backbone.contacts.as_list())
+    net = contact_network(p, check_overlaps=False)
+    bb = Backbone(p.replace(contacts=None), net, np.ones(net.m, dtype=bool), backbone.rattlers,
+                  backbone.dof)
+    return bb, assemble(bb.packing, net, bb.dof)
+
+
+def _in_user_units(motion, dim, unit):
+    """A motion of the scaled packing in the user's units: translations × unit."""
+    if motion is None or unit == 1.0:
+        return motion
+    out = {}
+    for key, x in motion.items():
+        x = np.array(x, dtype=float, copy=True)
+        x[:, :dim] *= unit
+        out[key] = x
+    return out
+
+
+def _certificate(analysis: Analysis, checks, timings, unit) -> Certificate:
     bb, out, nulls = analysis.backbone, analysis.outcome, analysis.nulls
     sub = bb.contacts
     rigorous = out.rigorous
@@ -196,7 +239,8 @@ def _certificate(analysis: Analysis, checks, timings) -> Certificate:
         n_floppy=None if nulls is None else nulls.n_floppy,
         contacts=sub.as_list(),
         self_stress=None if out.f is None else np.asarray(out.f, dtype=float),
-        unjamming_motion=out.motion, max_eig_HV=None if out.max_eig is None else float(out.max_eig),
+        unjamming_motion=_in_user_units(out.motion, bb.packing.dim, unit),
+        max_eig_HV=None if out.max_eig is None else float(out.max_eig),
         rattlers=[int(i) for i in np.flatnonzero(bb.rattlers)], rigorous=rigorous,
         timings=dict(timings), checks=checks,
         details={"network": sub, "system": analysis.system,
