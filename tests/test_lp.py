@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from jamcert.opt import lp
+from jamcert.opt import checks, lp, solve
 from jamcert.opt.lp import (
     active_contacts_under_load,
     flex_strict_on_contact,
@@ -119,9 +119,9 @@ def test_kkt_report_textbook_lp():
 @pytest.mark.parametrize("solver", SOLVERS_ALL)
 def test_generic_solve_textbook_lp(solver):
     # min x1 + 2 x2 s.t. x1 + x2 = 1, x ≥ 0 → x = (1, 0), y = −1, value 1.
-    res = lp._solve_lp(np.array([1.0, 2.0]), sp.csr_matrix([[1.0, 1.0]]), np.array([1.0]),
-                       -sp.identity(2, format="csr"), np.zeros(2), solver=solver,
-                       solver_options=None)
+    res = solve.solve_lp(np.array([1.0, 2.0]), sp.csr_matrix([[1.0, 1.0]]), np.array([1.0]),
+                         -sp.identity(2, format="csr"), np.zeros(2), solver=solver,
+                         solver_options=None)
     assert res.status == "optimal", res.message
     assert res.x == pytest.approx([1.0, 0.0], abs=1e-7)
     assert res.y == pytest.approx([-1.0], abs=1e-7)
@@ -132,9 +132,9 @@ def test_generic_solve_textbook_lp(solver):
 @pytest.mark.parametrize("solver", SOLVERS_ALL)
 def test_generic_solve_infeasible_certificate(solver):
     # x1 + x2 = −1, x ≥ 0 is infeasible: the Farkas certificate must check.
-    res = lp._solve_lp(np.array([1.0, 2.0]), sp.csr_matrix([[1.0, 1.0]]), np.array([-1.0]),
-                       -sp.identity(2, format="csr"), np.zeros(2), solver=solver,
-                       solver_options=None)
+    res = solve.solve_lp(np.array([1.0, 2.0]), sp.csr_matrix([[1.0, 1.0]]), np.array([-1.0]),
+                         -sp.identity(2, format="csr"), np.zeros(2), solver=solver,
+                         solver_options=None)
     assert res.status == "infeasible", res.message
     assert res.residuals["farkas_stationarity"] <= lp.FARKAS_RTOL
     assert res.x is None
@@ -473,19 +473,19 @@ def test_lp13_invariant_under_relabelling_and_scaling(seed, scale):
 def test_strict_flex_check():
     # (0, −1) opens the 90° contact of A_NONSTRICT but leaves the other two at
     # ζ̇ = 0: a flex, not a strict one. For A_FREE, (−1, −1) opens both contacts.
-    ok, worst = lp._strict_flex_check(A_NONSTRICT, np.array([0.0, -1.0]))
+    ok, worst = checks.strict_flex_check(A_NONSTRICT, np.array([0.0, -1.0]))
     assert not ok and worst == -np.inf  # ζ̇ = 0 exactly on contacts 0, 1
-    ok, worst = lp._strict_flex_check(A_FREE, np.array([-1.0, -1.0]))
+    ok, worst = checks.strict_flex_check(A_FREE, np.array([-1.0, -1.0]))
     assert ok and worst == pytest.approx(1.0)
-    ok, _ = lp._strict_flex_check(A_FREE, np.array([1.0, -1.0]))
+    ok, _ = checks.strict_flex_check(A_FREE, np.array([1.0, -1.0]))
     assert not ok
     # a contact closing at 20% of its term size, and one opening below FLEX_RTOL
     A = sp.csc_matrix(np.array([[1.0, 1.0], [1.0, -0.5]]))
-    ok, worst = lp._strict_flex_check(A, np.array([1.0, 3.0]))
+    ok, worst = checks.strict_flex_check(A, np.array([1.0, 3.0]))
     assert not ok and worst == pytest.approx(-0.2)
-    ok, worst = lp._strict_flex_check(A, np.array([1.0, 2.0 - 4e-9]))
+    ok, worst = checks.strict_flex_check(A, np.array([1.0, 2.0 - 4e-9]))
     assert not ok and 0 < worst < lp.FLEX_RTOL
-    ok, _ = lp._strict_flex_check(A, np.array([1.0, 1.0]))
+    ok, _ = checks.strict_flex_check(A, np.array([1.0, 1.0]))
     assert ok
 
 
@@ -495,34 +495,35 @@ def test_farkas_check_rejects_bad_certificates():
     G = -sp.identity(2, format="csr")
     b, h = np.array([1.0]), np.zeros(2)
     # value bᵀy + hᵀz = 1 > 0 (stationary: A_eqᵀy + Gᵀz = 0 with y = 1, z = 1)
-    _, failures, _, _ = lp._farkas_residuals(A_eq, b, G, h, np.array([1.0]), np.ones(2))
+    _, failures, _, _ = checks.farkas_residuals(A_eq, b, G, h, np.array([1.0]), np.ones(2))
     assert any("not negative" in f for f in failures)
     # negative value but not stationary
-    _, failures, _, _ = lp._farkas_residuals(A_eq, b, G, h, np.array([-1.0]), np.zeros(2))
+    _, failures, _, _ = checks.farkas_residuals(A_eq, b, G, h, np.array([-1.0]), np.zeros(2))
     assert any("stationarity" in f for f in failures)
     # a genuine certificate of x1 + x2 = −1, x ≥ 0
-    _, failures, y, z = lp._farkas_residuals(A_eq, -b, G, h, np.array([2.0]), 2 * np.ones(2))
+    _, failures, y, z = checks.farkas_residuals(A_eq, -b, G, h, np.array([2.0]), 2 * np.ones(2))
     assert not failures and y == pytest.approx([1.0])
 
 
 def test_clarabel_retry_on_error_only(monkeypatch):
-    real = lp._solve_lp_once
+    real = solve.solve_lp_once
     seen = []
 
     def flaky(*args, solver_options=None, **kw):
         seen.append(dict(solver_options or {}))
         res = real(*args, solver_options=solver_options, **kw)
         if len(seen) == 1:
-            return lp.LPResult("error", "forced", None, None, None, None, None, {},
-                               res.solver_stats, "solver_error")
+            return lp.LPResult(status="error", message="forced", x=None, y=None, z=None,
+                               objective=None, kkt=None, residuals={},
+                               solver_stats=res.solver_stats, backend_status="solver_error")
         return res
 
-    monkeypatch.setattr(lp, "_solve_lp_once", flaky)
+    monkeypatch.setattr(solve, "solve_lp_once", flaky)
     res = strict_self_stress(A_JAM)
     assert res.kind == "strict" and "retried" in res.message
-    assert seen[1] == lp._CLARABEL_RETRY
+    assert seen[1] == solve.CLARABEL_RETRY
     seen.clear()
-    monkeypatch.setattr(lp, "_solve_lp_once", real)
+    monkeypatch.setattr(solve, "solve_lp_once", real)
     res = strict_self_stress(A_JAM)  # no error: one solve, no retry
     assert "retried" not in res.message
 

@@ -1,4 +1,4 @@
-"""The linear programs of Section V of Donev et al. 2007, in cvxpy.
+"""The linear programs of Section V of Donev et al. 2007, on the verified-solve layer.
 
 Every program of Section V.A/B/D of Donev, Connelly, Stillinger & Torquato,
 Phys. Rev. E 75, 051304 (2007) is a named function here:
@@ -8,6 +8,7 @@ function                       program
 =============================  ==========================================
 `flex_strict_on_contact`       LP (10) and its dual (11)
 `strict_self_stress`           LP (13) (and a first-order flex, by Gordan)
+`strictest_combination`        LP (13) in a self-stress basis, f = S w
 `flex_strict_on_set`           LP (14) and its dual (15)
 `second_order_flex`            LP (18) and its dual (19)
 `active_contacts_under_load`   LP (21)
@@ -15,38 +16,22 @@ function                       program
 
 Inputs are plain matrices: ``A`` is the ``(N_f, M)`` rigidity matrix (rows are
 degrees of freedom, columns are contacts, ``Δζ = Aᵀ ΔQ``, ``A f`` is the net
-generalized force).
+generalized force).  Each function validates its input (bad input raises ValueError
+naming the function, the argument and the value), writes its program in the standard
+form of `jamcert.opt.solve` with ``A_eq``, ``G`` assembled by vectorised
+scipy.sparse operations (no Python loop over contacts, ``A`` is never a cvxpy
+Parameter), solves it with `jamcert.opt.solve.solve_lp` (which re-checks the KKT
+conditions or the Farkas certificate against these matrices) and then checks its
+witness against ``A`` itself.
 
-Every program is written once in the standard form
-
-    minimize cᵀx  subject to  A_eq x = b_eq  (multiplier y),
-                              G x ≤ h        (multiplier z ≥ 0),
-
-with ``A_eq``, ``G`` sparse and assembled with vectorised scipy.sparse operations
-(no Python loop over contacts, ``A`` is never a cvxpy Parameter). cvxpy's
-multipliers satisfy ``c + A_eqᵀ y + Gᵀ z = 0`` at an optimum, and a Farkas
-certificate of infeasibility satisfies ``A_eqᵀ y + Gᵀ z = 0``,
-``b_eqᵀ y + hᵀ z < 0``, ``z ≥ 0`` (checked on these machines for Clarabel,
-HiGHS, OSQP and SCS through cvxpy 1.9).
-
-Nothing the backend says is trusted: the KKT residuals are recomputed in numpy
-from the original sparse matrices (`kkt_report`), an "optimal" answer whose
-residuals exceed the named tolerances becomes ``"inaccurate"`` with a message
-naming the tolerance (as scipy's ``linprog`` does in ``_check_result``), and an
-infeasibility claim is kept only when its Farkas certificate checks.
-Conversely a backend's ``optimal_inaccurate`` (Clarabel's ``AlmostSolved``) is
-accepted as ``"optimal"`` when every recomputed KKT residual is within
-tolerance; the message says so and ``backend_status`` keeps the raw status.
+The result classes, `kkt_report`, `InaccurateSolveWarning` and the tolerances are
+re-exported here for the callers of the programs.
 """
 
 from __future__ import annotations
 
-import time
-import warnings
-from dataclasses import dataclass
 from typing import Any
 
-import cvxpy as cp
 import numpy as np
 import scipy.sparse as sp
 
@@ -61,6 +46,20 @@ from ..tolerances import (
     PRIMAL_RTOL,
     STRESS_EPS_TOL,
 )
+from .checks import inf_norm, kkt_report, strict_flex_check
+from .results import (
+    JAMCERT_STATUSES,
+    BasisStressResult,
+    ContactFlexResult,
+    KKTReport,
+    LoadResult,
+    LPResult,
+    SecondOrderFlexResult,
+    SelfStressResult,
+    SetFlexResult,
+    SolverStats,
+)
+from .solve import check_solver, solve_lp, warn_if_inaccurate
 
 __all__ = [
     "JAMCERT_STATUSES",
@@ -78,642 +77,30 @@ __all__ = [
     "LPResult",
     "ContactFlexResult",
     "SelfStressResult",
+    "BasisStressResult",
     "SetFlexResult",
     "SecondOrderFlexResult",
     "LoadResult",
     "kkt_report",
+    "as_stress_basis",
     "flex_strict_on_contact",
     "strict_self_stress",
+    "strictest_combination",
     "flex_strict_on_set",
     "second_order_flex",
     "active_contacts_under_load",
 ]
 
-# --------------------------------------------------------------------------
-# Tolerances (all relative: each residual is divided by 1 + the size of the
-# terms that make it up, see `kkt_report`).
-# --------------------------------------------------------------------------
-
-#: The statuses every result of this module carries.
-JAMCERT_STATUSES = ("optimal", "infeasible", "unbounded", "inaccurate", "error")
-
-# --------------------------------------------------------------------------
-# Backends: one cvxpy name, default options and status table per backend.
-# cvxpy already maps each backend's native statuses onto its own strings
-# (e.g. Clarabel ``AlmostSolved`` → ``optimal_inaccurate``); each table maps
-# those onto jamcert's statuses, with "error" as the default of the lookup.
-# --------------------------------------------------------------------------
-
-_CVXPY_NAME = {
-    "clarabel": "CLARABEL",
-    "highs": "HIGHS",
-    "osqp": "OSQP",
-    "scs": "SCS",
-}
-
-_DEFAULT_OPTIONS: dict[str, dict[str, Any]] = {
-    "clarabel": {},
-    # HiGHS: options must go inside highs_options={...} (cvxpy 1.9).
-    "highs": {"highs_options": {"primal_feasibility_tolerance": 1e-9,
-                                "dual_feasibility_tolerance": 1e-9}},
-    # cvxpy silently sets OSQP to eps 1e-5; tighten and polish.
-    "osqp": {"eps_abs": 1e-10, "eps_rel": 1e-10, "max_iter": 400_000, "polishing": True},
-    "scs": {"eps_abs": 1e-9, "eps_rel": 1e-9, "max_iters": 200_000},
-}
-
-_STATUS_TABLE: dict[str, dict[str, str]] = {
-    "clarabel": {
-        "optimal": "optimal",
-        "optimal_inaccurate": "inaccurate",  # AlmostSolved, InsufficientProgress
-        "infeasible": "infeasible",
-        "infeasible_inaccurate": "inaccurate",  # AlmostPrimalInfeasible
-        "unbounded": "unbounded",
-        "unbounded_inaccurate": "inaccurate",
-        "user_limit": "inaccurate",  # MaxIterations / MaxTime
-        "solver_error": "error",
-    },
-    "highs": {
-        "optimal": "optimal",
-        "optimal_inaccurate": "inaccurate",
-        "infeasible": "infeasible",
-        "unbounded": "unbounded",
-        "infeasible_or_unbounded": "error",
-        "user_limit": "inaccurate",
-        "solver_error": "error",
-    },
-    "osqp": {
-        "optimal": "optimal",
-        "optimal_inaccurate": "inaccurate",
-        "infeasible": "infeasible",
-        "infeasible_inaccurate": "inaccurate",
-        "unbounded": "unbounded",
-        "unbounded_inaccurate": "inaccurate",
-        "user_limit": "inaccurate",
-        "solver_error": "error",
-    },
-    "scs": {
-        "optimal": "optimal",
-        "optimal_inaccurate": "inaccurate",
-        "infeasible": "infeasible",
-        "infeasible_inaccurate": "inaccurate",
-        "unbounded": "unbounded",
-        "unbounded_inaccurate": "inaccurate",
-        "user_limit": "inaccurate",
-        "solver_error": "error",
-    },
-}
-
-
-
-# --------------------------------------------------------------------------
-# Result types
-# --------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class SolverStats:
-    """What the backend and cvxpy report about a solve (as cvxpy's ``SolverStats``).
-
-    ``wall_time`` is measured here around ``Problem.solve`` (compilation included).
-    """
-
-    solver_name: str
-    solve_time: float | None
-    setup_time: float | None
-    num_iters: int | None
-    compile_time: float | None
-    wall_time: float
-
-
-@dataclass(frozen=True)
-class KKTReport:
-    """KKT residuals of ``min cᵀx s.t. A_eq x = b_eq, G x ≤ h``, recomputed in numpy.
-
-    All residuals are relative (see `kkt_report`); ``failures`` names every
-    tolerance that is exceeded, ``ok`` is ``not failures``.
-    """
-
-    primal_eq: float
-    primal_ineq: float
-    dual_residual: float
-    dual_sign: float
-    complementarity: float
-    gap: float
-    primal_objective: float
-    dual_objective: float
-    failures: tuple[str, ...]
-
-    @property
-    def ok(self) -> bool:
-        return not self.failures
-
-    @property
-    def primal_ok(self) -> bool:
-        return self.primal_eq <= PRIMAL_RTOL and self.primal_ineq <= PRIMAL_RTOL
-
-    def as_dict(self) -> dict[str, float]:
-        return {
-            "primal_eq": self.primal_eq,
-            "primal_ineq": self.primal_ineq,
-            "dual_residual": self.dual_residual,
-            "dual_sign": self.dual_sign,
-            "complementarity": self.complementarity,
-            "gap": self.gap,
-        }
-
-
-@dataclass(frozen=True)
-class LPResult:
-    """A solved standard-form LP, checked against its own matrices.
-
-    Attributes
-    ----------
-    status : one of `JAMCERT_STATUSES`
-    message : str
-        Human-readable account, naming any tolerance that failed.
-    x : (n,) float array or None
-        Primal solution (or None when the backend gave none).
-    y, z : float arrays or None
-        Multipliers of ``A_eq x = b_eq`` and ``G x ≤ h``; when ``status ==
-        "infeasible"`` they are the (verified) Farkas certificate.
-    objective : float or None
-        ``cᵀx`` of the standard (minimisation) form.
-    kkt : KKTReport or None
-    residuals : dict
-        KKT residuals, or the Farkas-certificate residuals when infeasible.
-    solver_stats : SolverStats
-    backend_status : str
-        cvxpy's status string, unmapped.
-    """
-
-    status: str
-    message: str
-    x: np.ndarray | None
-    y: np.ndarray | None
-    z: np.ndarray | None
-    objective: float | None
-    kkt: KKTReport | None
-    residuals: dict[str, float]
-    solver_stats: SolverStats
-    backend_status: str
-
-
-@dataclass(frozen=True)
-class ContactFlexResult:
-    """Result of LP (10)/(11) (`flex_strict_on_contact`).
-
-    Attributes
-    ----------
-    status, message : as in `LPResult`.
-    exists : bool or None
-        True: a first-order flex strict on ``contact`` exists (``q``). False: none
-        exists, and ``certificate`` is f̃ ≥ 0 with A(f̃ + e_c) = 0. None: undecided.
-    q : (N_f,) array or None
-        The flex (boxed: ‖q‖∞ ≤ box), when ``exists``.
-    strength : float or None
-        The LP objective (A e_c)ᵀ q = ζ̇_c.
-    certificate : (M,) array or None
-        f̃ of the dual LP (11), when ``exists is False``.
-    residuals : dict
-    lp : LPResult
-    """
-
-    status: str
-    message: str
-    exists: bool | None
-    q: np.ndarray | None
-    strength: float | None
-    certificate: np.ndarray | None
-    residuals: dict[str, float]
-    lp: LPResult
-
-
-@dataclass(frozen=True)
-class SelfStressResult:
-    """Result of LP (13) (`strict_self_stress`).
-
-    Attributes
-    ----------
-    status, message : as in `LPResult`.
-    kind : {"strict", "non_strict", "none"} or None
-        None when the solve left it undecided.
-    epsilon : float or None
-        ε* = min_c f_c at the optimum (mean force 1).
-    f : (M,) array or None
-        The self-stress, eᵀf = M (None when LP (13) is infeasible).
-    w : (n_ss,) array or None
-        Coefficients f = S w when a basis S was passed.
-    flex : (N_f,) array or None
-        When ``kind == "none"``: a strict first-order flex q, Aᵀq > 0, checked
-        per contact against `FLEX_RTOL` (Gordan's alternative), ‖q‖∞ = 1.
-    flex_source : {"dual", "farkas", "lp14"} or None
-        Where ``flex`` came from.
-    residuals : dict
-    lp : LPResult
-    """
-
-    status: str
-    message: str
-    kind: str | None
-    epsilon: float | None
-    f: np.ndarray | None
-    w: np.ndarray | None
-    flex: np.ndarray | None
-    flex_source: str | None
-    residuals: dict[str, float]
-    lp: LPResult
-
-
-@dataclass(frozen=True)
-class SetFlexResult:
-    """Result of LP (14)/(15) (`flex_strict_on_set`).
-
-    Attributes
-    ----------
-    status, message : as in `LPResult`.
-    found : bool or None
-        True when ε* > 0 beyond tolerance: ``q`` is a first-order flex strict on
-        every contact of the mask.
-    epsilon : float or None
-        ε* of the boxed LP (14).
-    q : (N_f,) array or None
-    f : (M,) array or None
-        The dual f of LP (15) (multipliers of Aᵀq ≥ εẽ), ẽᵀf = 1.
-    residuals : dict
-    lp : LPResult
-    """
-
-    status: str
-    message: str
-    found: bool | None
-    epsilon: float | None
-    q: np.ndarray | None
-    f: np.ndarray | None
-    residuals: dict[str, float]
-    lp: LPResult
-
-
-@dataclass(frozen=True)
-class SecondOrderFlexResult:
-    """Result of LP (18)/(19) (`second_order_flex`).
-
-    Attributes
-    ----------
-    status, message : as in `LPResult`.
-    found : bool or None
-        True when ε* > 0 beyond tolerance: (q̇, ``qdd``) is a strict second-order
-        flex, Aᵀq̈ + HQ > 0.
-    epsilon : float or None
-    qdd : (N_f,) array or None
-        The acceleration q̈, ‖q̈‖∞ ≤ ``box``.
-    f : (M,) array or None
-        Dual f of LP (19); a self-stress with eᵀf = 1 when the box is not binding.
-    box : float
-        The box finally used.
-    box_binding : bool or None
-        True when the box multipliers are non-zero (ε* may then be below the
-        unboxed LP (18) value).
-    residuals : dict
-    lp : LPResult
-    """
-
-    status: str
-    message: str
-    found: bool | None
-    epsilon: float | None
-    qdd: np.ndarray | None
-    f: np.ndarray | None
-    box: float
-    box_binding: bool | None
-    residuals: dict[str, float]
-    lp: LPResult
-
-
-@dataclass(frozen=True)
-class LoadResult:
-    """Result of LP (21) (`active_contacts_under_load`).
-
-    Attributes
-    ----------
-    status, message : as in `LPResult`; ``"infeasible"`` when the load cannot be
-        resisted by repulsive forces.
-    f : (M,) array or None
-        Contact forces, A f = −B, f ≥ 0.
-    active : (M,) bool array or None
-        f_c > ACTIVE_RTOL · max(f).
-    objective : float or None
-        eᵀf.
-    certificate : (N_f,) array or None
-        When infeasible: a first-order flex q (Aᵀq ≥ 0) on which the load does
-        positive work, Bᵀq > 0 (Farkas), normalised to Bᵀq = 1.
-    residuals : dict
-    lp : LPResult
-    """
-
-    status: str
-    message: str
-    f: np.ndarray | None
-    active: np.ndarray | None
-    objective: float | None
-    certificate: np.ndarray | None
-    residuals: dict[str, float]
-    lp: LPResult
-
-
-# --------------------------------------------------------------------------
-# KKT residuals
-# --------------------------------------------------------------------------
-
-
-def _inf(v: np.ndarray | float) -> float:
-    v = np.asarray(v, dtype=float)
-    return float(np.max(np.abs(v))) if v.size else 0.0
-
-
-def _empty_csr(n: int) -> sp.csr_matrix:
-    return sp.csr_matrix((0, n))
-
-
-def kkt_report(
-    c: np.ndarray,
-    A_eq: sp.spmatrix | None,
-    b_eq: np.ndarray | None,
-    G: sp.spmatrix | None,
-    h: np.ndarray | None,
-    x: np.ndarray,
-    y: np.ndarray | None,
-    z: np.ndarray | None,
-) -> KKTReport:
-    """KKT residuals of ``min cᵀx s.t. A_eq x = b_eq (y), G x ≤ h (z ≥ 0)``.
-
-    Every residual is relative, divided by one plus the size of the terms it
-    is made of, so that it is comparable with the tolerances `PRIMAL_RTOL`,
-    `DUAL_RTOL`, `COMPL_RTOL` and `GAP_RTOL`:
-
-    - ``primal_eq = ‖A_eq x − b_eq‖∞ / (1 + max(‖|A_eq||x|‖∞, ‖b_eq‖∞))``
-    - ``primal_ineq = max(G x − h)₊ / (1 + max(‖|G||x|‖∞, ‖h‖∞))``
-    - ``dual_residual = ‖c + A_eqᵀy + Gᵀz‖∞ / (1 + max(‖c‖∞, ‖|A_eq|ᵀ|y|‖∞, ‖|G|ᵀ|z|‖∞))``
-    - ``dual_sign = max(−z)₊ / (1 + ‖z‖∞)``
-    - ``complementarity = max_i |z_i (h − Gx)_i| / (1 + |p| + |d|)``
-    - ``gap = |p − d| / (1 + |p| + |d|)`` with p = cᵀx, d = −b_eqᵀy − hᵀz.
-
-    Parameters
-    ----------
-    c : (n,) float array
-    A_eq : (m_eq, n) sparse matrix or None
-    b_eq : (m_eq,) float array or None
-    G : (m_in, n) sparse matrix or None
-    h : (m_in,) float array or None
-    x : (n,) float array
-    y : (m_eq,) float array or None
-        Missing multipliers are taken as zeros, which shows up in the residuals.
-    z : (m_in,) float array or None
-
-    Returns
-    -------
-    KKTReport
-    """
-    c = np.asarray(c, dtype=float)
-    n = c.size
-    x = np.asarray(x, dtype=float)
-    A_eq = _empty_csr(n) if A_eq is None else sp.csr_matrix(A_eq)
-    G = _empty_csr(n) if G is None else sp.csr_matrix(G)
-    b_eq = np.zeros(A_eq.shape[0]) if b_eq is None else np.asarray(b_eq, dtype=float)
-    h = np.zeros(G.shape[0]) if h is None else np.asarray(h, dtype=float)
-    y = np.zeros(A_eq.shape[0]) if y is None else np.asarray(y, dtype=float)
-    z = np.zeros(G.shape[0]) if z is None else np.asarray(z, dtype=float)
-    absA, absG = abs(A_eq), abs(G)
-    ax = np.abs(x)
-
-    r_eq = A_eq @ x - b_eq
-    primal_eq = _inf(r_eq) / (1.0 + max(_inf(absA @ ax), _inf(b_eq)))
-    slack = h - G @ x
-    viol = np.maximum(-slack, 0.0)
-    primal_ineq = _inf(viol) / (1.0 + max(_inf(absG @ ax), _inf(h)))
-    r_d = c + A_eq.T @ y + G.T @ z
-    dual_residual = _inf(r_d) / (
-        1.0 + max(_inf(c), _inf(absA.T @ np.abs(y)), _inf(absG.T @ np.abs(z)))
-    )
-    dual_sign = _inf(np.maximum(-z, 0.0)) / (1.0 + _inf(z))
-    p = float(c @ x)
-    d = float(-(b_eq @ y) - (h @ z))
-    scale = 1.0 + abs(p) + abs(d)
-    complementarity = _inf(z * slack) / scale
-    gap = abs(p - d) / scale
-    failures = []
-    for name, val, tol, tname in (
-        ("primal_eq", primal_eq, PRIMAL_RTOL, "PRIMAL_RTOL"),
-        ("primal_ineq", primal_ineq, PRIMAL_RTOL, "PRIMAL_RTOL"),
-        ("dual_residual", dual_residual, DUAL_RTOL, "DUAL_RTOL"),
-        ("dual_sign", dual_sign, DUAL_RTOL, "DUAL_RTOL"),
-        ("complementarity", complementarity, COMPL_RTOL, "COMPL_RTOL"),
-        ("gap", gap, GAP_RTOL, "GAP_RTOL"),
-    ):
-        if not np.isfinite(val) or val > tol:
-            failures.append(f"{name} {val:.3g} > {tname}={tol:g}")
-    return KKTReport(
-        primal_eq, primal_ineq, dual_residual, dual_sign, complementarity, gap, p, d,
-        tuple(failures),
-    )
-
-
-def _farkas_residuals(
-    A_eq: sp.csr_matrix, b_eq: np.ndarray, G: sp.csr_matrix, h: np.ndarray,
-    y: np.ndarray, z: np.ndarray,
-) -> tuple[dict[str, float], list[str], np.ndarray, np.ndarray]:
-    """Check a Farkas certificate A_eqᵀy + Gᵀz = 0, b_eqᵀy + hᵀz < 0, z ≥ 0.
-
-    Returns residuals, failures, and (y, z) normalised to b_eqᵀy + hᵀz = −1.
-    """
-    val = float(b_eq @ y + h @ z)
-    failures = []
-    if not np.isfinite(val) or val >= 0.0:
-        failures.append(f"certificate value b'y + h'z = {val:.3g} is not negative")
-        return {"farkas_value": val}, failures, y, z
-    y, z = y / -val, z / -val
-    r = A_eq.T @ y + G.T @ z
-    scale = 1.0 + max(_inf(abs(A_eq).T @ np.abs(y)), _inf(abs(G).T @ np.abs(z)))
-    stat = _inf(r) / scale
-    sign = _inf(np.maximum(-z, 0.0)) / (1.0 + _inf(z))
-    if stat > FARKAS_RTOL:
-        failures.append(f"farkas_stationarity {stat:.3g} > FARKAS_RTOL={FARKAS_RTOL:g}")
-    if sign > FARKAS_RTOL:
-        failures.append(f"farkas_sign {sign:.3g} > FARKAS_RTOL={FARKAS_RTOL:g}")
-    return {"farkas_value": val, "farkas_stationarity": stat, "farkas_sign": sign}, failures, y, z
-
-
-# --------------------------------------------------------------------------
-# The generic solve
-# --------------------------------------------------------------------------
-
-
-def _check_solver(solver: str, where: str) -> str:
-    key = str(solver).lower()
-    if key not in _CVXPY_NAME:
-        msg = f"{where}: solver must be one of {sorted(_CVXPY_NAME)}, got {solver!r}"
-        raise ValueError(msg)
-    return key
-
-
-def _options(solver: str, user: dict[str, Any] | None) -> dict[str, Any]:
-    opts = {k: (dict(v) if isinstance(v, dict) else v)
-            for k, v in _DEFAULT_OPTIONS[solver].items()}
-    for k, v in (user or {}).items():
-        if k == "highs_options" and isinstance(v, dict):
-            opts.setdefault("highs_options", {}).update(v)
-        else:
-            opts[k] = v
-    return opts
-
-
-#: Clarabel retry: on a solver error, solve once more with a larger static
-#: regularisation. Measured: LP (13) in the S form
-#: (max ε s.t. S w ≥ εe) with a dense orthonormal S fails at iteration 1
-#: (NumericalError) with Clarabel's default 1e-8 and solves with 1e-7.
-_CLARABEL_RETRY = {"static_regularization_constant": 1e-7}
-
-
-def _solve_lp(
-    c: np.ndarray,
-    A_eq: sp.csr_matrix | None,
-    b_eq: np.ndarray | None,
-    G: sp.csr_matrix | None,
-    h: np.ndarray | None,
-    *,
-    solver: str,
-    solver_options: dict[str, Any] | None,
-    verbose: bool = False,
-) -> LPResult:
-    """Solve ``min cᵀx s.t. A_eq x = b_eq, G x ≤ h`` and check the answer (retrying Clarabel)."""
-    res = _solve_lp_once(c, A_eq, b_eq, G, h, solver=solver, solver_options=solver_options,
-                         verbose=verbose)
-    user = solver_options or {}
-    # Only a hard failure is retried: an "inaccurate" answer of a large LP would
-    # double the time (51 s for LP (13) at N_f = 6e4) for no measured gain.
-    if (solver == "clarabel" and res.status == "error"
-            and not any(k in user for k in _CLARABEL_RETRY)):
-        retry = _solve_lp_once(c, A_eq, b_eq, G, h, solver=solver,
-                               solver_options={**user, **_CLARABEL_RETRY}, verbose=verbose)
-        if retry.status != "error":
-            note = (f"; retried with {_CLARABEL_RETRY} after: {res.message}")
-            return LPResult(retry.status, retry.message + note, retry.x, retry.y, retry.z,
-                            retry.objective, retry.kkt, retry.residuals, retry.solver_stats,
-                            retry.backend_status)
-    return res
-
-
-def _solve_lp_once(
-    c: np.ndarray,
-    A_eq: sp.csr_matrix | None,
-    b_eq: np.ndarray | None,
-    G: sp.csr_matrix | None,
-    h: np.ndarray | None,
-    *,
-    solver: str,
-    solver_options: dict[str, Any] | None,
-    verbose: bool = False,
-) -> LPResult:
-    """Solve ``min cᵀx s.t. A_eq x = b_eq, G x ≤ h`` with cvxpy and check the answer."""
-    n = c.size
-    A_eq = _empty_csr(n) if A_eq is None else sp.csr_matrix(A_eq)
-    G = _empty_csr(n) if G is None else sp.csr_matrix(G)
-    b_eq = np.zeros(A_eq.shape[0]) if b_eq is None else np.asarray(b_eq, float)
-    h = np.zeros(G.shape[0]) if h is None else np.asarray(h, float)
-
-    x = cp.Variable(n)
-    cons = []
-    ce = ci = None
-    if A_eq.shape[0]:
-        ce = A_eq @ x == b_eq
-        cons.append(ce)
-    if G.shape[0]:
-        ci = G @ x <= h
-        cons.append(ci)
-    prob = cp.Problem(cp.Minimize(c @ x), cons)
-    opts = _options(solver, solver_options)
-    t0 = time.perf_counter()
-    backend_msg = ""
-    try:
-        prob.solve(solver=_CVXPY_NAME[solver], verbose=verbose, **opts)
-        backend_status = str(prob.status)
-    except (cp.error.SolverError, ValueError, ArithmeticError) as exc:
-        backend_status = "solver_error"
-        backend_msg = f"{type(exc).__name__}: {exc}"
-    wall = time.perf_counter() - t0
-    st = getattr(prob, "_solver_stats", None)
-    stats = SolverStats(
-        solver_name=solver,
-        solve_time=getattr(st, "solve_time", None),
-        setup_time=getattr(st, "setup_time", None),
-        num_iters=getattr(st, "num_iters", None),
-        compile_time=getattr(prob, "compilation_time", None),
-        wall_time=wall,
-    )
-    mapped = _STATUS_TABLE[solver].get(backend_status, "error")
-
-    def val(obj: Any) -> np.ndarray | None:
-        v = None if obj is None else obj.value if obj is x else obj.dual_value
-        if v is None:
-            return None
-        v = np.asarray(v, dtype=float).ravel()
-        return v if np.all(np.isfinite(v)) else None
-
-    xv = val(x)
-    yv = val(ce) if ce is not None else np.zeros(0)
-    zv = val(ci) if ci is not None else np.zeros(0)
-    residuals: dict[str, float] = {}
-    kkt = None
-    objective = None if xv is None else float(c @ xv)
-    head = f"{solver}: backend status {backend_status!r}"
-    if backend_msg:
-        head += f" ({backend_msg})"
-
-    if mapped in ("optimal", "inaccurate") and xv is not None:
-        kkt = kkt_report(c, A_eq, b_eq, G, h, xv, yv, zv)
-        residuals = kkt.as_dict()
-        if yv is None or zv is None:
-            status = "inaccurate"
-            message = f"{head}; no multipliers returned, optimality not verified"
-        elif kkt.ok:
-            status = "optimal"
-            message = head + "; recomputed KKT residuals within tolerances"
-            if mapped == "inaccurate":
-                message += " (backend's inaccurate answer accepted)"
-        else:
-            status = "inaccurate"
-            message = head + "; recomputed " + "; ".join(kkt.failures)
-    elif mapped == "infeasible":
-        if yv is None or zv is None:
-            status = "inaccurate"
-            message = f"{head}; no Farkas certificate returned, infeasibility not verified"
-        else:
-            residuals, failures, yv, zv = _farkas_residuals(A_eq, b_eq, G, h, yv, zv)
-            if failures:
-                status = "inaccurate"
-                message = head + "; Farkas certificate rejected: " + "; ".join(failures)
-            else:
-                status = "infeasible"
-                message = head + "; Farkas certificate verified"
-        xv = None
-        objective = None
-    elif mapped == "unbounded":
-        status = "unbounded"
-        message = head + "; no ray returned by cvxpy, not verified"
-    else:
-        status = "error" if mapped == "error" else "inaccurate"
-        message = head + "; no usable answer"
-    return LPResult(status, message, xv, yv, zv, objective, kkt, residuals, stats,
-                    backend_status)
-
-
-def _warn_if_bad(status: str, message: str) -> None:
-    if status in ("inaccurate", "error"):
-        warnings.warn(message, InaccurateSolveWarning, stacklevel=3)
-
 
 # --------------------------------------------------------------------------
 # Input validation (the public boundary)
 # --------------------------------------------------------------------------
+
+
+def _require_finite(arr: np.ndarray, name: str, where: str) -> None:
+    if not np.all(np.isfinite(arr)):
+        msg = f"{where}: {name} has non-finite entries"
+        raise ValueError(msg)
 
 
 def _as_rigidity(A: Any, where: str) -> sp.csc_matrix:
@@ -729,9 +116,7 @@ def _as_rigidity(A: Any, where: str) -> sp.csc_matrix:
     if A.shape[0] == 0 or A.shape[1] == 0:
         msg = f"{where}: A must have at least one row and one column, got shape {A.shape}"
         raise ValueError(msg)
-    if not np.all(np.isfinite(A.data)):
-        msg = f"{where}: A has non-finite entries"
-        raise ValueError(msg)
+    _require_finite(A.data, "A", where)
     A.eliminate_zeros()
     return A
 
@@ -741,9 +126,7 @@ def _as_vector(v: Any, n: int, name: str, where: str) -> np.ndarray:
     if arr.shape != (n,):
         msg = f"{where}: {name} must have length {n}, got shape {np.shape(v)}"
         raise ValueError(msg)
-    if not np.all(np.isfinite(arr)):
-        msg = f"{where}: {name} has non-finite entries"
-        raise ValueError(msg)
+    _require_finite(arr, name, where)
     return arr
 
 
@@ -755,14 +138,35 @@ def _as_box(box: float, where: str) -> float:
     return box
 
 
-def _strict_flex_check(A: sp.csc_matrix, q: np.ndarray) -> tuple[bool, float]:
-    """Is Aᵀq > FLEX_RTOL · |A|ᵀ|q| on every contact? Returns (ok, worst ratio)."""
-    r = A.T @ q
-    s = abs(A).T @ np.abs(q)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ratio = np.where(s > 0, r / s, -np.inf)
-    worst = float(np.min(ratio)) if ratio.size else -np.inf
-    return worst > FLEX_RTOL, worst
+def as_stress_basis(S: Any, where: str, *, m: int | None = None) -> np.ndarray:
+    """A self-stress basis S as a dense (M, n_ss) float array, or ValueError naming ``where``.
+
+    Parameters
+    ----------
+    S : (M, n_ss) or (M,) array or sparse matrix
+        One stress per column (a vector is one stress).
+    where : str
+        The public function whose argument this is (for the message).
+    m : int, optional
+        The number of contacts S must have rows for (any M ≥ 1 when None).
+
+    Returns
+    -------
+    (M, n_ss) float array
+        With n_ss ≥ 1 and finite entries.  Completeness and independence of the
+        columns are the caller's to check.
+    """
+    S = np.asarray(S.toarray() if sp.issparse(S) else S, dtype=float)
+    if S.ndim == 1:
+        S = S[:, None]
+    if m is None and (S.ndim != 2 or S.shape[0] == 0 or S.shape[1] == 0):
+        msg = f"{where}: S must be a 2-D (M, n_ss) array with n_ss ≥ 1, got shape {S.shape}"
+        raise ValueError(msg)
+    if m is not None and (S.ndim != 2 or S.shape[0] != m or S.shape[1] == 0):
+        msg = f"{where}: S must have shape ({m}, n_ss) with n_ss ≥ 1, got {S.shape}"
+        raise ValueError(msg)
+    _require_finite(S, "S", where)
+    return S
 
 
 def _gordan_flex(
@@ -773,18 +177,18 @@ def _gordan_flex(
     if cand is not None:
         for sign in (1.0, -1.0):
             q = sign * cand
-            nq = _inf(q)
+            nq = inf_norm(q)
             if nq == 0.0:
                 continue
             q = q / nq
-            ok, worst = _strict_flex_check(A, q)
+            ok, worst = strict_flex_check(A, q)
             if ok:
                 return q, cand_source, worst
     res14 = flex_strict_on_set(A, np.ones(A.shape[1], dtype=bool), box=1.0, solver=solver,
                                solver_options=solver_options)
     if res14.found and res14.q is not None:
-        q = res14.q / _inf(res14.q)
-        ok, worst = _strict_flex_check(A, q)
+        q = res14.q / inf_norm(res14.q)
+        ok, worst = strict_flex_check(A, q)
         if ok:
             return q, "lp14", worst
     return None, None, -np.inf
@@ -833,7 +237,7 @@ def flex_strict_on_contact(
     """
     where = "flex_strict_on_contact"
     A = _as_rigidity(A, where)
-    solver = _check_solver(solver, where)
+    solver = check_solver(solver, where)
     box = _as_box(box, where)
     nf, m = A.shape
     if not (isinstance(c, int | np.integer) and 0 <= int(c) < m):
@@ -844,7 +248,7 @@ def flex_strict_on_contact(
     eye = sp.identity(nf, format="csr")
     G = sp.vstack([-A.T, eye, -eye], format="csr")
     h = np.concatenate([np.zeros(m), np.full(2 * nf, box)])
-    lp = _solve_lp(-a_c, None, None, G, h, solver=solver, solver_options=solver_options)
+    lp = solve_lp(-a_c, None, None, G, h, solver=solver, solver_options=solver_options)
     residuals = dict(lp.residuals)
     exists = q = strength = cert = None
     message = lp.message
@@ -867,8 +271,8 @@ def flex_strict_on_contact(
             cert_f = f_t.copy()
             cert_f[c] += 1.0
             r = A @ cert_f
-            rel = _inf(r) / (1.0 + _inf(abs(A) @ np.abs(cert_f)))
-            neg = _inf(np.maximum(-f_t, 0.0)) / (1.0 + _inf(f_t))
+            rel = inf_norm(r) / (1.0 + inf_norm(abs(A) @ np.abs(cert_f)))
+            neg = inf_norm(np.maximum(-f_t, 0.0)) / (1.0 + inf_norm(f_t))
             residuals["certificate_equilibrium"] = rel
             residuals["certificate_sign"] = neg
             if rel > DUAL_RTOL or neg > DUAL_RTOL:
@@ -881,8 +285,10 @@ def flex_strict_on_contact(
             q = None
         if exists is not True and q is not None and status != "optimal":
             q = None
-    _warn_if_bad(status, message)
-    return ContactFlexResult(status, message, exists, q, strength, cert, residuals, lp)
+    warn_if_inaccurate(status, message)
+    return ContactFlexResult(status=status, message=message, exists=exists, q=q, strength=strength,
+                             certificate=cert, residuals=residuals, solver_stats=lp.solver_stats,
+                             lp=lp)
 
 
 # --------------------------------------------------------------------------
@@ -924,7 +330,7 @@ def flex_strict_on_set(
     """
     where = "flex_strict_on_set"
     A = _as_rigidity(A, where)
-    solver = _check_solver(solver, where)
+    solver = check_solver(solver, where)
     box = _as_box(box, where)
     nf, m = A.shape
     mask_arr = np.asarray(mask)
@@ -942,7 +348,7 @@ def flex_strict_on_set(
     h = np.concatenate([np.zeros(m), np.full(2 * nf, box)])
     cvec = np.zeros(nf + 1)
     cvec[-1] = -1.0
-    lp = _solve_lp(cvec, None, None, G, h, solver=solver, solver_options=solver_options)
+    lp = solve_lp(cvec, None, None, G, h, solver=solver, solver_options=solver_options)
     residuals = dict(lp.residuals)
     status, message = lp.status, lp.message
     found = eps = q = f = None
@@ -964,13 +370,83 @@ def flex_strict_on_set(
             f = lp.z[:m]
         if found is not True and status != "optimal":
             q = None
-    _warn_if_bad(status, message)
-    return SetFlexResult(status, message, found, eps, q, f, residuals, lp)
+    warn_if_inaccurate(status, message)
+    return SetFlexResult(status=status, message=message, found=found, epsilon=eps, q=q, f=f,
+                         residuals=residuals, solver_stats=lp.solver_stats, lp=lp)
 
 
 # --------------------------------------------------------------------------
 # LP (13)
 # --------------------------------------------------------------------------
+
+
+def _lp13_standard_form(A: sp.csc_matrix | None, S: np.ndarray | None) -> tuple:
+    """LP (13), ``max ε s.t. A f = 0, f ≥ ε e, eᵀf = M``, as (c, A_eq, b_eq, G, h).
+
+    Variables (f, ε) with ``A`` (S None), or (w, ε) with f = S w: then ``A f = 0``
+    holds by construction and the LP is ``max ε s.t. S w ≥ ε e, eᵀS w = M``.
+    """
+    if S is None:
+        nf, m = A.shape
+        n = m + 1
+        A_eq = sp.bmat([[A, sp.csc_matrix((nf, 1))],
+                        [sp.csr_matrix(np.ones((1, m))), None]], format="csr")
+        b_eq = np.concatenate([np.zeros(nf), [float(m)]])
+        G = sp.hstack([-sp.identity(m), sp.csr_matrix(np.ones((m, 1)))], format="csr")
+    else:
+        m, nss = S.shape
+        n = nss + 1
+        ones = np.ones(m)
+        A_eq = sp.csr_matrix(np.concatenate([ones @ S, [0.0]])[None, :])
+        b_eq = np.array([float(m)])
+        G = sp.csr_matrix(np.hstack([-S, ones[:, None]]))
+    cvec = np.zeros(n)
+    cvec[-1] = -1.0
+    return cvec, A_eq, b_eq, G, np.zeros(m)
+
+
+def strictest_combination(
+    S: Any,
+    *,
+    solver: str = "clarabel",
+    solver_options: dict[str, Any] | None = None,
+) -> BasisStressResult:
+    """The most strictly positive stress in span(S): LP (13) of Donev et al. 2007 in the basis S.
+
+    Solves ``max ε s.t. S w ≥ ε e, eᵀS w = M`` (LP (13) with f = S w, n_ss + 1
+    variables), re-checked like every LP of this module.  ε* > 0 gives a strictly
+    positive f = S w (the pre-stress SDP starts there); infeasible means no
+    combination has a non-zero sum.  Unlike `strict_self_stress` it needs no rigidity
+    matrix: equilibrium is the caller's (S is a basis of null(A)).
+
+    Parameters
+    ----------
+    S : (M, n_ss) array
+        Stresses as columns.
+    solver : {"clarabel", "highs", "osqp", "scs"}
+    solver_options : dict, optional
+
+    Returns
+    -------
+    BasisStressResult
+        ``epsilon`` = min f recomputed from the returned w (not the LP's ε).
+    """
+    where = "strictest_combination"
+    S = as_stress_basis(S, where)
+    solver = check_solver(solver, where)
+    m = S.shape[0]
+    lp = solve_lp(*_lp13_standard_form(None, S), solver=solver, solver_options=solver_options)
+    residuals = dict(lp.residuals)
+    eps = w = f = None
+    if lp.x is not None and lp.status in ("optimal", "inaccurate"):
+        w = lp.x[:-1]
+        f = S @ w
+        eps = float(f.min())
+        residuals["min_f"] = eps
+        residuals["sum_f_minus_M"] = float(f.sum() - m)
+    warn_if_inaccurate(lp.status, lp.message)
+    return BasisStressResult(status=lp.status, message=lp.message, epsilon=eps, w=w, f=f,
+                             residuals=residuals, solver_stats=lp.solver_stats, lp=lp)
 
 
 def strict_self_stress(
@@ -1021,34 +497,12 @@ def strict_self_stress(
     """
     where = "strict_self_stress"
     A = _as_rigidity(A, where)
-    solver = _check_solver(solver, where)
+    solver = check_solver(solver, where)
     nf, m = A.shape
-    ones = np.ones(m)
-    if S is None:
-        n = m + 1
-        A_eq = sp.bmat([[A, sp.csc_matrix((nf, 1))],
-                        [sp.csr_matrix(np.ones((1, m))), None]], format="csr")
-        b_eq = np.concatenate([np.zeros(nf), [float(m)]])
-        G = sp.hstack([-sp.identity(m), sp.csr_matrix(ones[:, None])], format="csr")
-    else:
-        S = np.asarray(S.toarray() if sp.issparse(S) else S, dtype=float)
-        if S.ndim == 1:
-            S = S[:, None]
-        if S.ndim != 2 or S.shape[0] != m or S.shape[1] == 0:
-            msg = f"{where}: S must have shape ({m}, n_ss) with n_ss ≥ 1, got {S.shape}"
-            raise ValueError(msg)
-        if not np.all(np.isfinite(S)):
-            msg = f"{where}: S has non-finite entries"
-            raise ValueError(msg)
-        nss = S.shape[1]
-        n = nss + 1
-        A_eq = sp.csr_matrix(np.concatenate([ones @ S, [0.0]])[None, :])
-        b_eq = np.array([float(m)])
-        G = sp.csr_matrix(np.hstack([-S, ones[:, None]]))
-    h = np.zeros(m)
-    cvec = np.zeros(n)
-    cvec[-1] = -1.0
-    lp = _solve_lp(cvec, A_eq, b_eq, G, h, solver=solver, solver_options=solver_options)
+    if S is not None:
+        S = as_stress_basis(S, where, m=m)
+    cvec, A_eq, b_eq, G, h = _lp13_standard_form(A, S)
+    lp = solve_lp(cvec, A_eq, b_eq, G, h, solver=solver, solver_options=solver_options)
     residuals = dict(lp.residuals)
     status, message = lp.status, lp.message
     kind = eps = f = w = flex = flex_source = None
@@ -1060,8 +514,8 @@ def strict_self_stress(
         else:
             w = lp.x[:-1]
             f = S @ w
-        rel_af = _inf(A @ f) / (1.0 + _inf(abs(A) @ np.abs(f)))
-        residuals["max_abs_Af"] = _inf(A @ f)
+        rel_af = inf_norm(A @ f) / (1.0 + inf_norm(abs(A) @ np.abs(f)))
+        residuals["max_abs_Af"] = inf_norm(A @ f)
         residuals["rel_Af"] = rel_af
         residuals["min_f"] = float(f.min())
         residuals["sum_f_minus_M"] = float(f.sum() - m)
@@ -1103,8 +557,10 @@ def strict_self_stress(
                 message += " proves kind 'none'"
     if kind == "none" and status != "infeasible":
         f = None
-    _warn_if_bad(status, message)
-    return SelfStressResult(status, message, kind, eps, f, w, flex, flex_source, residuals, lp)
+    warn_if_inaccurate(status, message)
+    return SelfStressResult(status=status, message=message, kind=kind, epsilon=eps, f=f, w=w,
+                            flex=flex, flex_source=flex_source, residuals=residuals,
+                            solver_stats=lp.solver_stats, lp=lp)
 
 
 # --------------------------------------------------------------------------
@@ -1148,7 +604,7 @@ def second_order_flex(
     """
     where = "second_order_flex"
     A = _as_rigidity(A, where)
-    solver = _check_solver(solver, where)
+    solver = check_solver(solver, where)
     box = _as_box(box, where)
     nf, m = A.shape
     HQ = _as_vector(HQ, m, "HQ", where)
@@ -1160,7 +616,7 @@ def second_order_flex(
     colmax = float(np.asarray(abs(A).sum(axis=0)).max())
     for attempt in range(max_box_growth + 1):
         h = np.concatenate([HQ, np.full(2 * nf, box)])
-        lp = _solve_lp(cvec, None, None, G, h, solver=solver, solver_options=solver_options)
+        lp = solve_lp(cvec, None, None, G, h, solver=solver, solver_options=solver_options)
         residuals = dict(lp.residuals)
         status, message = lp.status, lp.message
         found = eps = qdd = f = binding = None
@@ -1169,7 +625,7 @@ def second_order_flex(
             eps = float(lp.x[-1])
             achieved = float(np.min(A.T @ qdd + HQ))
             residuals["epsilon_recomputed"] = achieved
-            scale = _inf(HQ) + box * colmax
+            scale = inf_norm(HQ) + box * colmax
             if achieved > FLEX_RTOL * scale and lp.kkt is not None and lp.kkt.primal_ok:
                 found = True
             elif status == "optimal":
@@ -1186,9 +642,10 @@ def second_order_flex(
         box *= 10.0
     if binding and found is not True:
         message += f"; box {box:g} still binding, ε* may be underestimated"
-    _warn_if_bad(status, message)
-    return SecondOrderFlexResult(status, message, found, eps, qdd, f, box, binding,
-                                 residuals, lp)
+    warn_if_inaccurate(status, message)
+    return SecondOrderFlexResult(status=status, message=message, found=found, epsilon=eps,
+                                 qdd=qdd, f=f, box=box, box_binding=binding,
+                                 residuals=residuals, solver_stats=lp.solver_stats, lp=lp)
 
 
 # --------------------------------------------------------------------------
@@ -1228,11 +685,11 @@ def active_contacts_under_load(
     """
     where = "active_contacts_under_load"
     A = _as_rigidity(A, where)
-    solver = _check_solver(solver, where)
+    solver = check_solver(solver, where)
     nf, m = A.shape
     B = _as_vector(B, nf, "B", where)
     G = -sp.identity(m, format="csr")
-    lp = _solve_lp(np.ones(m), sp.csr_matrix(A), -B, G, np.zeros(m), solver=solver,
+    lp = solve_lp(np.ones(m), sp.csr_matrix(A), -B, G, np.zeros(m), solver=solver,
                    solver_options=solver_options)
     residuals = dict(lp.residuals)
     status, message = lp.status, lp.message
@@ -1242,8 +699,8 @@ def active_contacts_under_load(
         objective = float(f.sum())
         fmax = float(f.max()) if f.size else 0.0
         active = f > ACTIVE_RTOL * fmax if fmax > 0 else np.zeros(m, dtype=bool)
-        residuals["rel_equilibrium"] = _inf(A @ f + B) / (
-            1.0 + max(_inf(abs(A) @ np.abs(f)), _inf(B)))
+        residuals["rel_equilibrium"] = inf_norm(A @ f + B) / (
+            1.0 + max(inf_norm(abs(A) @ np.abs(f)), inf_norm(B)))
         residuals["min_f"] = float(f.min())
     elif status == "infeasible" and lp.y is not None:
         q = lp.y.copy()
@@ -1251,13 +708,14 @@ def active_contacts_under_load(
         if work > 0:
             q = q / work
             r = A.T @ q
-            viol = _inf(np.maximum(-r, 0.0)) / (1.0 + _inf(abs(A).T @ np.abs(q)))
+            viol = inf_norm(np.maximum(-r, 0.0)) / (1.0 + inf_norm(abs(A).T @ np.abs(q)))
             residuals["certificate_flex_violation"] = viol
             if viol <= FARKAS_RTOL:
                 cert = q
         if cert is None:
             status = "inaccurate"
             message += "; load-work certificate (Aᵀq ≥ 0, Bᵀq > 0) did not check"
-    _warn_if_bad(status, message)
-    return LoadResult(status, message, f, active, objective, cert, residuals, lp)
+    warn_if_inaccurate(status, message)
+    return LoadResult(status=status, message=message, f=f, active=active, objective=objective,
+                      certificate=cert, residuals=residuals, solver_stats=lp.solver_stats, lp=lp)
 

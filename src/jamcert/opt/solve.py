@@ -4,19 +4,438 @@ One table of backends (names, default options, status maps), one retry rule, one
 statistics record, and the re-checks that turn a backend's answer into a jamcert
 status.  The paper's LPs (`jamcert.opt.lp`), the pre-stress SDP (`jamcert.opt.sdp`) and
 the snap's QPs (`jamcert.snap.sqp`) call these functions; none talks to a solver itself.
+
+Every LP is written once in the standard form
+
+    minimize cᵀx  subject to  A_eq x = b_eq  (multiplier y),
+                              G x ≤ h        (multiplier z ≥ 0),
+
+with sparse ``A_eq``, ``G``.  cvxpy's multipliers satisfy ``c + A_eqᵀ y + Gᵀ z = 0`` at
+an optimum, and a Farkas certificate of infeasibility satisfies ``A_eqᵀ y + Gᵀ z = 0``,
+``b_eqᵀ y + hᵀ z < 0``, ``z ≥ 0`` (checked on these machines for Clarabel, HiGHS, OSQP
+and SCS through cvxpy 1.9).  Nothing the backend says is trusted: `solve_lp_once`
+recomputes the KKT residuals (`jamcert.opt.checks.kkt_report`); an "optimal" answer
+whose residuals exceed the named tolerances becomes ``"inaccurate"`` with a message
+naming the tolerance, and an infeasibility claim is kept only when its Farkas
+certificate checks.  Conversely a backend's ``optimal_inaccurate`` (Clarabel's
+``AlmostSolved``) is accepted as ``"optimal"`` when every recomputed residual is within
+tolerance; the message says so and ``backend_status`` keeps the raw status.
+
+cvxpy is imported only inside the functions that solve (it costs ~1 s; the CLI reads
+`LP_SOLVERS` at start-up).
 May import: errors, tolerances.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import time
+import warnings
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import scipy.sparse as sp
 
+from ..errors import InaccurateSolveWarning
+from .checks import farkas_residuals, kkt_report, standard_form
+from .results import LPResult, SolverStats
+
+if TYPE_CHECKING:
+    import cvxpy as cp
+
+__all__ = [
+    "Backend",
+    "BACKENDS",
+    "LP_SOLVERS",
+    "SDP_SOLVERS",
+    "CLARABEL_RETRY",
+    "CLARABEL_NATIVE_STATUSES",
+    "check_solver",
+    "backend_options",
+    "map_status",
+    "retry_options",
+    "solver_stats",
+    "solve_problem",
+    "solve_lp_once",
+    "solve_lp",
+    "warn_if_inaccurate",
+    "QPResult",
+    "solve_qp",
+]
+
+
+# --------------------------------------------------------------------------
+# Backends: one cvxpy name, default options and status table per backend.
+# cvxpy already maps each backend's native statuses onto its own strings
+# (e.g. Clarabel ``AlmostSolved`` → ``optimal_inaccurate``); each table maps
+# those onto jamcert's statuses, with "error" as the default of the lookup.
+# --------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Backend:
+    """One solver backend as jamcert drives it through cvxpy.
+
+    Attributes
+    ----------
+    cvxpy_name : str
+        The name cvxpy's ``Problem.solve(solver=...)`` takes.
+    statuses : dict
+        cvxpy status → jamcert status (`jamcert.opt.results.JAMCERT_STATUSES`); a
+        status missing from the table is ``"error"``.
+    lp_options : dict
+        Default options for the LPs (``solver_options=`` is merged over them).
+    sdp_options : dict or None
+        Default options for the SDP; None when the backend cannot solve SDPs.
+    """
+
+    cvxpy_name: str
+    statuses: dict[str, str]
+    lp_options: dict[str, Any]
+    sdp_options: dict[str, Any] | None = None
+
+
+# Interior-point and first-order backends report the same statuses through cvxpy.
+_CONIC_STATUSES = {
+    "optimal": "optimal",
+    "optimal_inaccurate": "inaccurate",  # Clarabel: AlmostSolved, InsufficientProgress
+    "infeasible": "infeasible",
+    "infeasible_inaccurate": "inaccurate",  # Clarabel: AlmostPrimalInfeasible
+    "unbounded": "unbounded",
+    "unbounded_inaccurate": "inaccurate",
+    "user_limit": "inaccurate",  # MaxIterations / MaxTime
+    "solver_error": "error",
+}
+
+BACKENDS: dict[str, Backend] = {
+    "clarabel": Backend("CLARABEL", _CONIC_STATUSES, {}, {}),
+    "highs": Backend(
+        "HIGHS",
+        {
+            "optimal": "optimal",
+            "optimal_inaccurate": "inaccurate",
+            "infeasible": "infeasible",
+            "unbounded": "unbounded",
+            "infeasible_or_unbounded": "error",
+            "user_limit": "inaccurate",
+            "solver_error": "error",
+        },
+        # HiGHS: options must go inside highs_options={...} (cvxpy 1.9).
+        {"highs_options": {"primal_feasibility_tolerance": 1e-9,
+                           "dual_feasibility_tolerance": 1e-9}},
+    ),
+    # cvxpy silently sets OSQP to eps 1e-5; tighten and polish.
+    "osqp": Backend("OSQP", _CONIC_STATUSES,
+                    {"eps_abs": 1e-10, "eps_rel": 1e-10, "max_iter": 400_000, "polishing": True}),
+    "scs": Backend("SCS", _CONIC_STATUSES,
+                   {"eps_abs": 1e-9, "eps_rel": 1e-9, "max_iters": 200_000},
+                   {"eps_abs": 1e-8, "eps_rel": 1e-8, "max_iters": 100_000}),
+}
+
 #: Backends that solve the LPs (``certify(solver=...)``, ``jamcert certify --solver``).
-LP_SOLVERS = ("clarabel", "highs", "osqp", "scs")
+LP_SOLVERS = tuple(BACKENDS)
+
+#: Backends that solve the pre-stress SDP (those with a PSD cone).
+SDP_SOLVERS = tuple(name for name, b in BACKENDS.items() if b.sdp_options is not None)
+
+#: Clarabel retry: on a solver error, solve once more with a larger static
+#: regularisation. Measured: LP (13) in the S form (max ε s.t. S w ≥ εe) with a dense
+#: orthonormal S fails at iteration 1 (NumericalError) with Clarabel's default 1e-8 and
+#: solves with 1e-7; so does the direct SDP of the 10×10 rectangular lattice (n = 64,
+#: n_ss = 16; t* = 3.2714, as SCS).
+CLARABEL_RETRY = {"static_regularization_constant": 1e-7}
+
+#: Clarabel's native statuses (the snap calls it without cvxpy) → jamcert status.
+CLARABEL_NATIVE_STATUSES = {"Solved": "optimal", "AlmostSolved": "inaccurate"}
+
+
+def check_solver(solver: str, where: str, *, problem: str = "lp") -> str:
+    """The backend key of ``solver`` (case-insensitive), or ValueError naming ``where``.
+
+    Parameters
+    ----------
+    solver : str
+    where : str
+        The public function whose argument this is (for the message).
+    problem : {"lp", "sdp"}
+        Which list the backend must be in: `LP_SOLVERS` or `SDP_SOLVERS`.
+
+    Returns
+    -------
+    str
+    """
+    allowed = SDP_SOLVERS if problem == "sdp" else LP_SOLVERS
+    key = str(solver).lower()
+    if key not in allowed:
+        msg = f"{where}: solver must be one of {sorted(allowed)}, got {solver!r}"
+        raise ValueError(msg)
+    return key
+
+
+def backend_options(solver: str, user: dict[str, Any] | None, *,
+                    problem: str = "lp") -> dict[str, Any]:
+    """The backend's default options for ``problem`` with ``user`` merged over them.
+
+    ``highs_options`` is merged key by key (the user's tolerances replace ours, the
+    others stay); every other key is replaced.
+
+    Parameters
+    ----------
+    solver : str
+        A key of `BACKENDS`.
+    user : dict or None
+    problem : {"lp", "sdp"}
+
+    Returns
+    -------
+    dict
+        A fresh dict (nested dicts copied): safe to modify.
+    """
+    b = BACKENDS[solver]
+    defaults = b.sdp_options if problem == "sdp" else b.lp_options
+    opts = {k: (dict(v) if isinstance(v, dict) else v) for k, v in (defaults or {}).items()}
+    for k, v in (user or {}).items():
+        if k == "highs_options" and isinstance(v, dict):
+            opts.setdefault("highs_options", {}).update(v)
+        else:
+            opts[k] = v
+    return opts
+
+
+def map_status(solver: str, backend_status: str) -> str:
+    """cvxpy's status string → jamcert status, by the backend's table ("error" if unknown)."""
+    return BACKENDS[solver].statuses.get(backend_status, "error")
+
+
+def retry_options(solver: str, status: str,
+                  options: dict[str, Any] | None) -> dict[str, Any] | None:
+    """The one retry rule: the options to solve once more with, or None.
+
+    Only Clarabel is retried, only on a hard failure (jamcert status ``"error"``: no
+    usable answer), and only when the caller did not set `CLARABEL_RETRY`'s options
+    itself.  An "inaccurate" answer is not retried: for a large LP it would double the
+    time (51 s for LP (13) at N_f = 6e4) for no measured gain.
+
+    Parameters
+    ----------
+    solver : str
+    status : str
+        The jamcert status of the first solve.
+    options : dict or None
+        The options of the first solve.
+
+    Returns
+    -------
+    dict or None
+        ``options`` with `CLARABEL_RETRY` merged over them, when a retry is due.
+    """
+    user = options or {}
+    if solver == "clarabel" and status == "error" and not any(k in user for k in CLARABEL_RETRY):
+        return {**user, **CLARABEL_RETRY}
+    return None
+
+
+def solver_stats(name: str, prob: cp.Problem | None, wall: float) -> SolverStats:
+    """`SolverStats` of a solved cvxpy problem (None fields when it did not run)."""
+    st = getattr(prob, "_solver_stats", None) if prob is not None else None
+    return SolverStats(
+        solver_name=name,
+        solve_time=getattr(st, "solve_time", None),
+        setup_time=getattr(st, "setup_time", None),
+        num_iters=getattr(st, "num_iters", None),
+        compile_time=getattr(prob, "compilation_time", None) if prob is not None else None,
+        wall_time=wall,
+    )
+
+
+def solve_problem(prob: cp.Problem, solver: str, options: dict[str, Any], *,
+                  verbose: bool = False) -> tuple[str, str, SolverStats]:
+    """Solve a cvxpy problem once with a backend; a failing backend is a status, not an exception.
+
+    Parameters
+    ----------
+    prob : cvxpy.Problem
+    solver : str
+        A key of `BACKENDS`.
+    options : dict
+        Complete backend options (see `backend_options`).
+    verbose : bool
+
+    Returns
+    -------
+    backend_status : str
+        cvxpy's status, or ``"solver_error"`` when the backend raised.
+    backend_message : str
+        The exception (type and text) when it raised, else "".
+    stats : SolverStats
+        ``wall_time`` measured around ``Problem.solve``.
+    """
+    import cvxpy as cp
+
+    options = dict(options)
+    verbose = bool(options.pop("verbose", verbose))  # a user's verbose= in the options wins
+    t0 = time.perf_counter()
+    backend_msg = ""
+    try:
+        prob.solve(solver=BACKENDS[solver].cvxpy_name, verbose=verbose, **options)
+        backend_status = str(prob.status)
+    except (cp.error.SolverError, ValueError, ArithmeticError) as exc:
+        backend_status = "solver_error"
+        backend_msg = f"{type(exc).__name__}: {exc}"
+    return backend_status, backend_msg, solver_stats(solver, prob, time.perf_counter() - t0)
+
+
+def warn_if_inaccurate(status: str, message: str, *, stacklevel: int = 2) -> None:
+    """Warn (`InaccurateSolveWarning`) when ``status`` is "inaccurate" or "error".
+
+    An inaccurate solve is a status plus a warning, never an exception or a verdict.
+    ``stacklevel`` is counted from the caller of this function, as in ``warnings.warn``
+    (the default 2 points at the caller's caller: the user of the public function).
+    """
+    if status in ("inaccurate", "error"):
+        warnings.warn(message, InaccurateSolveWarning, stacklevel=stacklevel + 1)
+
+
+# --------------------------------------------------------------------------
+# The verified LP solve
+# --------------------------------------------------------------------------
+
+
+def solve_lp(
+    c: np.ndarray,
+    A_eq: sp.spmatrix | None,
+    b_eq: np.ndarray | None,
+    G: sp.spmatrix | None,
+    h: np.ndarray | None,
+    *,
+    solver: str,
+    solver_options: dict[str, Any] | None = None,
+    verbose: bool = False,
+) -> LPResult:
+    """Solve ``min cᵀx s.t. A_eq x = b_eq, G x ≤ h`` and check the answer, with the retry rule.
+
+    `solve_lp_once`, then once more with `retry_options` when that rule says so (the
+    message then records the first failure).  Parameters and result as in
+    `solve_lp_once`.
+    """
+    res = solve_lp_once(c, A_eq, b_eq, G, h, solver=solver, solver_options=solver_options,
+                        verbose=verbose)
+    retry = retry_options(solver, res.status, solver_options)
+    if retry is not None:
+        again = solve_lp_once(c, A_eq, b_eq, G, h, solver=solver, solver_options=retry,
+                              verbose=verbose)
+        if again.status != "error":
+            note = f"; retried with {CLARABEL_RETRY} after: {res.message}"
+            return dataclasses.replace(again, message=again.message + note)
+    return res
+
+
+def solve_lp_once(
+    c: np.ndarray,
+    A_eq: sp.spmatrix | None,
+    b_eq: np.ndarray | None,
+    G: sp.spmatrix | None,
+    h: np.ndarray | None,
+    *,
+    solver: str,
+    solver_options: dict[str, Any] | None = None,
+    verbose: bool = False,
+) -> LPResult:
+    """Solve ``min cᵀx s.t. A_eq x = b_eq (y), G x ≤ h (z ≥ 0)`` once with cvxpy and check it.
+
+    Parameters
+    ----------
+    c, A_eq, b_eq, G, h : the standard form
+        Shapes as in `jamcert.opt.checks.standard_form`; None for an absent block.
+    solver : str
+        A key of `BACKENDS` (already checked, see `check_solver`).
+    solver_options : dict, optional
+        Merged over the backend's LP defaults (`backend_options`).
+    verbose : bool
+
+    Returns
+    -------
+    LPResult
+        ``"optimal"`` only when every recomputed KKT residual is within tolerance;
+        ``"infeasible"`` only with a verified Farkas certificate (in ``y``, ``z``).
+    """
+    import cvxpy as cp
+
+    c, A_eq, b_eq, G, h = standard_form(c, A_eq, b_eq, G, h)
+    x = cp.Variable(c.size)
+    cons = []
+    ce = ci = None
+    if A_eq.shape[0]:
+        ce = A_eq @ x == b_eq
+        cons.append(ce)
+    if G.shape[0]:
+        ci = G @ x <= h
+        cons.append(ci)
+    prob = cp.Problem(cp.Minimize(c @ x), cons)
+    backend_status, backend_msg, stats = solve_problem(
+        prob, solver, backend_options(solver, solver_options), verbose=verbose)
+    mapped = map_status(solver, backend_status)
+
+    def val(obj: Any) -> np.ndarray | None:
+        v = None if obj is None else obj.value if obj is x else obj.dual_value
+        if v is None:
+            return None
+        v = np.asarray(v, dtype=float).ravel()
+        return v if np.all(np.isfinite(v)) else None
+
+    xv = val(x)
+    yv = val(ce) if ce is not None else np.zeros(0)
+    zv = val(ci) if ci is not None else np.zeros(0)
+    residuals: dict[str, float] = {}
+    kkt = None
+    objective = None if xv is None else float(c @ xv)
+    head = f"{solver}: backend status {backend_status!r}"
+    if backend_msg:
+        head += f" ({backend_msg})"
+
+    if mapped in ("optimal", "inaccurate") and xv is not None:
+        kkt = kkt_report(c, A_eq, b_eq, G, h, xv, yv, zv)
+        residuals = kkt.as_dict()
+        if yv is None or zv is None:
+            status = "inaccurate"
+            message = f"{head}; no multipliers returned, optimality not verified"
+        elif kkt.ok:
+            status = "optimal"
+            message = head + "; recomputed KKT residuals within tolerances"
+            if mapped == "inaccurate":
+                message += " (backend's inaccurate answer accepted)"
+        else:
+            status = "inaccurate"
+            message = head + "; recomputed " + "; ".join(kkt.failures)
+    elif mapped == "infeasible":
+        if yv is None or zv is None:
+            status = "inaccurate"
+            message = f"{head}; no Farkas certificate returned, infeasibility not verified"
+        else:
+            residuals, failures, yv, zv = farkas_residuals(A_eq, b_eq, G, h, yv, zv)
+            if failures:
+                status = "inaccurate"
+                message = head + "; Farkas certificate rejected: " + "; ".join(failures)
+            else:
+                status = "infeasible"
+                message = head + "; Farkas certificate verified"
+        xv = None
+        objective = None
+    elif mapped == "unbounded":
+        status = "unbounded"
+        message = head + "; no ray returned by cvxpy, not verified"
+    else:
+        status = "error" if mapped == "error" else "inaccurate"
+        message = head + "; no usable answer"
+    return LPResult(status=status, message=message, x=xv, y=yv, z=zv, objective=objective,
+                    kkt=kkt, residuals=residuals, solver_stats=stats,
+                    backend_status=backend_status)
+
+
+# --------------------------------------------------------------------------
+# The snap's QP (Clarabel directly)
+# --------------------------------------------------------------------------
 
 
 @dataclass(frozen=True)
@@ -70,7 +489,7 @@ def solve_qp(P, q, G, h, *, max_iter: int = 200) -> QPResult:
                                     [clarabel.NonnegativeConeT(G.shape[0])], settings)
     sol = solver.solve()
     backend = str(sol.status)
-    status = {"Solved": "optimal", "AlmostSolved": "inaccurate"}.get(backend, "error")
+    status = CLARABEL_NATIVE_STATUSES.get(backend, "error")
     x = z = None
     if status != "error":
         x = np.asarray(sol.x, dtype=float)
