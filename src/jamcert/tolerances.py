@@ -127,6 +127,19 @@ SDP_SYM_RTOL = 1e-10
 #: columns w is unbounded along null(S) and the SDP need not be bounded.
 SDP_S_RANK_RTOL = 1e-10
 
+#: The cutting plane adds a new top eigenvector (unit norm) to the subspace P only when
+#: its part outside span(P) (after Gram–Schmidt twice) has norm above this: eigenvectors
+#: of the nearly converged iterates are accurate to about sqrt(eps) ≈ 1e-8, so a smaller
+#: remainder is a direction already in P and the subspace has stalled.
+SDP_CP_NEW_DIRECTION_TOL = 1e-8
+
+#: The repair weight θ is enlarged to θ (1 + SDP_REPAIR_THETA_RTOL) + SDP_REPAIR_THETA_ATOL
+#: so that rounding in (1 − θ) w + θ w₀ and in the renormalisation eᵀf = M cannot leave
+#: min f a few ulps below SDP_F_STRICT_TOL; both are far below any effect on t.
+SDP_REPAIR_THETA_RTOL = 1e-9
+
+SDP_REPAIR_THETA_ATOL = 1e-15
+
 # ──── Certification ───────────────────────────────────────────────────────────
 
 #: Relative size (to max |eig|, and to ‖H‖) below which an eigenvalue of H_V counts as 0.
