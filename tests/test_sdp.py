@@ -224,24 +224,30 @@ def test_inaccurate_is_a_warning_not_an_exception():
 
 
 def test_constants_are_documented():
-    for name in ("DIRECT_MAX_N", "EIG_RTOL", "F_NEG_TOL", "F_STRICT_TOL", "CP_GAP_RTOL"):
+    # the thresholds the SDP decides with are named in tolerances.py and used by sdp
+    from jamcert import tolerances
+
+    for name in ("SDP_DIRECT_MAX_N", "SDP_EIG_RTOL", "SDP_F_NEG_TOL", "SDP_F_STRICT_TOL",
+                 "SDP_CP_GAP_RTOL"):
         assert hasattr(sdp, name)
+        assert getattr(sdp, name) == getattr(tolerances, name)
 
 
 def test_auto_falls_back_when_direct_fails(monkeypatch):
     # If the direct SDP returns nothing, method="auto" must still answer (cutting plane).
     S, G, _, t_star = stable_instance(50, 3, 60, seed=14)
     monkeypatch.setattr(sdp, "SDP_DIRECT_MAX_N", 100)  # so that "auto" tries direct first
-    real = sdp._small_sdp
+    real = sdp.solve_sdp
     calls = []
 
-    def flaky(S_, Gp, solver, options):
+    def flaky(S_, Gp, *, solver, options):
         calls.append(Gp.shape[1])
         if Gp.shape[1] == G.shape[1]:  # the full-size (direct) SDP
-            return "solver_error", None, None, None
-        return real(S_, Gp, solver, options)
+            return sdp.SDPSolve(status="error", message="forced", backend_status="solver_error",
+                                w=None, t=None)
+        return real(S_, Gp, solver=solver, options=options)
 
-    monkeypatch.setattr(sdp, "_small_sdp", flaky)
+    monkeypatch.setattr(sdp, "solve_sdp", flaky)
     res = prestress_stability(S, G, method="auto")
     assert res.method == "cutting_plane"
     assert "fell back" in res.message
@@ -249,6 +255,27 @@ def test_auto_falls_back_when_direct_fails(monkeypatch):
     with pytest.warns(RuntimeWarning):
         bad = prestress_stability(S, G, method="direct")
     assert bad.status == "error" and bad.t is None
+
+
+def test_clarabel_retry_on_solver_error(monkeypatch):
+    # The SDP goes through the layer's retry rule: a Clarabel solver error is solved once
+    # more with CLARABEL_RETRY (the 10×10 rectangular lattice needs it, docs/lp_sdp.md).
+    from jamcert.opt import solve
+
+    S, G, _, _ = stable_instance(8, 2, 10, seed=5)
+    real = solve.solve_problem
+    seen = []
+
+    def flaky(prob, solver, options, **kw):
+        seen.append(dict(options))
+        if len(seen) == 1:
+            return "solver_error", "forced", solve.solver_stats(solver, None, 0.0)
+        return real(prob, solver, options, **kw)
+
+    monkeypatch.setattr(sdp, "solve_problem", flaky)
+    res = prestress_stability(S, G, method="direct")
+    assert res.status == "optimal", res.message
+    assert len(seen) == 2 and seen[1] == {**seen[0], **solve.CLARABEL_RETRY}
 
 
 def test_dependent_S_columns_rejected():

@@ -36,15 +36,16 @@ f = M S/(eᵀS) and t = −λ_max(w G_1).
 Whatever the method, the returned t is recomputed from
 ``numpy.linalg.eigvalsh(Σ w_k G_k)`` at the returned w; solver statuses are
 never trusted (Clarabel often says ``optimal_inaccurate`` on SDPs whose t* is
-right).
+right).  Backends, options, the Clarabel retry and the statistics come from the
+solve layer (`jamcert.opt.solve`); the strictly positive start w₀ is LP (13) in the
+S form, `jamcert.opt.lp.strictest_combination`, re-checked like every LP.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
-import warnings
-from dataclasses import dataclass
 from typing import Any
 
 import cvxpy as cp
@@ -52,105 +53,41 @@ import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
 
-from jamcert.opt.lp import InaccurateSolveWarning, SolverStats
-
 from ..tolerances import (
     SDP_CP_GAP_RTOL,
+    SDP_CP_NEW_DIRECTION_TOL,
     SDP_DIRECT_MAX_N,
     SDP_EIG_RTOL,
     SDP_F_NEG_TOL,
     SDP_F_STRICT_TOL,
+    SDP_REPAIR_THETA_ATOL,
+    SDP_REPAIR_THETA_RTOL,
     SDP_S_RANK_RTOL,
     SDP_SYM_RTOL,
+)
+from .lp import as_stress_basis, strictest_combination
+from .results import SDPResult, SDPSolve, SolverStats
+from .solve import (
+    backend_options,
+    check_solver,
+    map_status,
+    retry_options,
+    solve_problem,
+    solver_stats,
+    warn_if_inaccurate,
 )
 
 __all__ = [
     "SDPResult",
+    "SDPSolve",
     "prestress_stability",
+    "solve_sdp",
 ]
 
-#: Clarabel retry on a solver error: larger static regularisation. Measured: the
-#: direct SDP of the 10×10 rectangular lattice (n = 64, n_ss = 16) fails with the
-#: default 1e-8 and solves (t* = 3.2714, as SCS) with 1e-7.
-_CLARABEL_RETRY = {"static_regularization_constant": 1e-7}
-
-
-@dataclass(frozen=True)
-class SDPResult:
-    """Result of `prestress_stability`.
-
-    Attributes
-    ----------
-    status : {"optimal", "infeasible", "inaccurate", "error"}
-        "optimal": t is t* to the method's tolerance; "infeasible": no proper
-        self-stress (f = S w ≥ 0, eᵀf = M) exists; "inaccurate": t is a valid
-        value for the returned w (it is recomputed) but optimality is not shown.
-    message : str
-    t : float or None
-        −max_eig: the recomputed margin for the returned w.
-    w : (n_ss,) array or None
-    f : (M,) array or None
-        f = S w, eᵀf = M.
-    max_eig : float or None
-        Largest eigenvalue of Σ w_k G_k by ``numpy.linalg.eigvalsh``.
-    min_f : float or None
-    prestress_stable : bool
-        t > SDP_EIG_RTOL · ‖Σ w_k G_k‖₂ and min f > 0: a floating-point proof of
-        second-order jamming with this f (given that V spans all floppy modes).
-    t_upper : float or None
-        An upper bound on t* (the SDP's own t, or the cutting plane's bound),
-        when available.
-    method : {"single", "direct", "cutting_plane"}
-    iterations : int
-    history : tuple of (t_lower, t_upper)
-        Cutting-plane bounds per iteration (empty for the other methods).
-    repaired_theta : float
-        Weight θ of the strictly positive f₀ mixed in to make f strict (0: none).
-    solver_stats : SolverStats or None
-    """
-
-    status: str
-    message: str
-    t: float | None
-    w: np.ndarray | None
-    f: np.ndarray | None
-    max_eig: float | None
-    min_f: float | None
-    prestress_stable: bool
-    t_upper: float | None
-    method: str
-    iterations: int
-    history: tuple[tuple[float, float], ...]
-    repaired_theta: float
-    solver_stats: SolverStats | None
-
-
-_SDP_SOLVERS = {"clarabel": "CLARABEL", "scs": "SCS"}
-_SDP_DEFAULT_OPTIONS: dict[str, dict[str, Any]] = {
-    "clarabel": {},
-    "scs": {"eps_abs": 1e-8, "eps_rel": 1e-8, "max_iters": 100_000},
-}
-# cvxpy status → jamcert status, one table per backend ("error" is the default).
-_SDP_STATUS_TABLE: dict[str, dict[str, str]] = {
-    "clarabel": {
-        "optimal": "optimal",
-        "optimal_inaccurate": "inaccurate",
-        "infeasible": "infeasible",
-        "infeasible_inaccurate": "inaccurate",
-        "unbounded": "error",  # t is bounded by construction
-        "user_limit": "inaccurate",
-        "solver_error": "error",
-    },
-    "scs": {
-        "optimal": "optimal",
-        "optimal_inaccurate": "inaccurate",
-        "infeasible": "infeasible",
-        "infeasible_inaccurate": "inaccurate",
-        "unbounded": "error",
-        "user_limit": "inaccurate",
-        "solver_error": "error",
-    },
-}
+#: The backend of LP (13) for the strictly positive start w₀, whatever the SDP backend:
+#: w₀ only has to be strictly positive, and Clarabel is the measured-reliable LP backend
+#: (docs/lp_sdp.md).
+START_LP_SOLVER = "clarabel"
 
 
 # --------------------------------------------------------------------------
@@ -160,15 +97,7 @@ _SDP_STATUS_TABLE: dict[str, dict[str, str]] = {
 
 def _validate(S: Any, G_list: Any) -> tuple[np.ndarray, np.ndarray]:
     where = "prestress_stability"
-    S = np.asarray(S.toarray() if sp.issparse(S) else S, dtype=float)
-    if S.ndim == 1:
-        S = S[:, None]
-    if S.ndim != 2 or S.shape[0] == 0 or S.shape[1] == 0:
-        msg = f"{where}: S must be a 2-D (M, n_ss) array with n_ss ≥ 1, got shape {S.shape}"
-        raise ValueError(msg)
-    if not np.all(np.isfinite(S)):
-        msg = f"{where}: S has non-finite entries"
-        raise ValueError(msg)
+    S = as_stress_basis(S, where)
     sv = np.linalg.svd(S, compute_uv=False)
     if sv[-1] <= SDP_S_RANK_RTOL * sv[0]:
         msg = (f"{where}: the columns of S are linearly dependent (singular values "
@@ -208,26 +137,13 @@ def _combo(w: np.ndarray, G: np.ndarray) -> np.ndarray:
     return np.tensordot(w, G, axes=1)
 
 
-def _interior_point(S: np.ndarray) -> tuple[str, np.ndarray | None, float | None]:
-    """LP (13) in the S-parametrisation: max ε s.t. S w ≥ ε e, eᵀS w = M.
+def _start(S: np.ndarray) -> tuple[str, np.ndarray | None, float | None]:
+    """The strictly positive start: LP (13) in the S form (`strictest_combination`).
 
-    Returns (status, w0, ε0). Small (n_ss + 1 variables): solved with Clarabel.
+    Returns (status, w0, ε0 = min S w0); w0 is None when the LP gave no point.
     """
-    m, nss = S.shape
-    w = cp.Variable(nss)
-    eps = cp.Variable()
-    prob = cp.Problem(cp.Maximize(eps), [S @ w >= eps, (np.ones(m) @ S) @ w == m])
-    try:
-        prob.solve(solver="CLARABEL")
-    except cp.error.SolverError:
-        return "error", None, None
-    if prob.status in ("infeasible", "infeasible_inaccurate"):
-        return "infeasible", None, None
-    if w.value is None:
-        return "error", None, None
-    w0 = np.asarray(w.value, dtype=float)
-    f0 = S @ w0
-    return "optimal", w0, float(f0.min())
+    res = strictest_combination(S, solver=START_LP_SOLVER)
+    return res.status, res.w, res.epsilon
 
 
 def _normalise(S: np.ndarray, w: np.ndarray) -> np.ndarray:
@@ -249,7 +165,7 @@ def _repair(S: np.ndarray, w: np.ndarray, w0: np.ndarray | None,
     f0 = S @ w0
     low = f < SDP_F_STRICT_TOL
     theta = float(np.max((SDP_F_STRICT_TOL - f[low]) / (f0[low] - f[low])))
-    theta = min(1.0, theta * (1.0 + 1e-9) + 1e-15)
+    theta = min(1.0, theta * (1.0 + SDP_REPAIR_THETA_RTOL) + SDP_REPAIR_THETA_ATOL)
     return _normalise(S, (1.0 - theta) * w + theta * w0), theta
 
 
@@ -265,10 +181,29 @@ def _top_eig(X: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
     return vals, vecs
 
 
-def _small_sdp(S: np.ndarray, Gp: np.ndarray, solver: str,
-               options: dict[str, Any]) -> tuple[str, np.ndarray | None, float | None,
-                                                  cp.Problem]:
-    """max t s.t. S w ≥ 0, eᵀS w = M, Σ w_k Gp_k + t I ⪯ 0, vectorised."""
+def solve_sdp(S: np.ndarray, Gp: np.ndarray, *, solver: str,
+              options: dict[str, Any]) -> SDPSolve:
+    """One backend solve of ``max t s.t. S w ≥ 0, eᵀS w = M, Σ w_k Gp_k + t I ⪯ 0`` (Section V.B).
+
+    The SDP of Donev et al. 2007, Section V.B, with f = S w; ``Gp`` are the G_k
+    themselves (the direct method) or their restriction PᵀG_kP to a subspace (the
+    cutting plane: t is then an upper bound on t*).  The constraint is vectorised:
+    column k of ``Gmat`` is vec(Gp_k).  Solved through the layer
+    (`jamcert.opt.solve.solve_problem`, with its Clarabel retry rule); nothing is
+    checked here — `prestress_stability` recomputes t from the returned w.
+
+    Parameters
+    ----------
+    S : (M, n_ss) float array
+    Gp : (n_ss, p, p) float array, symmetric
+    solver : {"clarabel", "scs"}
+    options : dict
+        Complete backend options (`jamcert.opt.solve.backend_options`).
+
+    Returns
+    -------
+    SDPSolve
+    """
     m, nss = S.shape
     p = Gp.shape[1]
     w = cp.Variable(nss)
@@ -277,29 +212,17 @@ def _small_sdp(S: np.ndarray, Gp: np.ndarray, solver: str,
     X = cp.reshape(Gmat @ w, (p, p), order="F")
     cons = [S @ w >= 0, (np.ones(m) @ S) @ w == m, -X - t * np.eye(p) >> 0]
     prob = cp.Problem(cp.Maximize(t), cons)
-    try:
-        prob.solve(solver=_SDP_SOLVERS[solver], **options)
-        status = str(prob.status)
-    except cp.error.SolverError:
-        status = "solver_error"
-    if (status == "solver_error" and solver == "clarabel"
-            and not any(k in options for k in _CLARABEL_RETRY)):
-        return _small_sdp(S, Gp, solver, {**options, **_CLARABEL_RETRY})
+    backend_status, backend_msg, stats = solve_problem(prob, solver, options)
+    status = map_status(solver, backend_status)
+    retry = retry_options(solver, status, options)
+    if retry is not None:
+        return solve_sdp(S, Gp, solver=solver, options=retry)
+    if backend_status.startswith("unbounded"):
+        status = "error"  # t ≤ −λ_max over a bounded set of w: an unbounded claim is wrong
     wv = None if w.value is None else np.asarray(w.value, dtype=float)
     tv = None if t.value is None else float(t.value)
-    return status, wv, tv, prob
-
-
-def _stats(name: str, prob: cp.Problem | None, wall: float) -> SolverStats:
-    st = getattr(prob, "_solver_stats", None) if prob is not None else None
-    return SolverStats(
-        solver_name=name,
-        solve_time=getattr(st, "solve_time", None),
-        setup_time=getattr(st, "setup_time", None),
-        num_iters=getattr(st, "num_iters", None),
-        compile_time=getattr(prob, "compilation_time", None) if prob is not None else None,
-        wall_time=wall,
-    )
+    return SDPSolve(status=status, message=backend_msg, backend_status=backend_status, w=wv,
+                    t=tv, solver_stats=stats)
 
 
 # --------------------------------------------------------------------------
@@ -359,10 +282,7 @@ def prestress_stability(
     """
     where = "prestress_stability"
     S, G = _validate(S, G_list)
-    solver = str(solver).lower()
-    if solver not in _SDP_SOLVERS:
-        msg = f"{where}: solver must be one of {sorted(_SDP_SOLVERS)}, got {solver!r}"
-        raise ValueError(msg)
+    solver = check_solver(solver, where, problem="sdp")
     if method not in ("auto", "direct", "cutting_plane"):
         msg = f"{where}: method must be 'auto', 'direct' or 'cutting_plane', got {method!r}"
         raise ValueError(msg)
@@ -372,20 +292,23 @@ def prestress_stability(
         raise ValueError(msg)
     m, nss = S.shape
     n = G.shape[1]
-    options = {**_SDP_DEFAULT_OPTIONS[solver], **(solver_options or {})}
+    options = backend_options(solver, solver_options, problem="sdp")
     t_start = time.perf_counter()
 
     def finish(status: str, message: str, w: np.ndarray | None, t_upper: float | None,
-               meth: str, iters: int = 0, history: tuple = (), prob: cp.Problem | None = None,
-               w0: np.ndarray | None = None, eps0: float | None = None,
-               quiet: bool = False) -> SDPResult:
-        stats = _stats(solver if meth != "single" else "numpy", prob,
-                       time.perf_counter() - t_start)
+               meth: str, iters: int = 0, history: tuple = (),
+               last: SolverStats | None = None, w0: np.ndarray | None = None,
+               eps0: float | None = None, quiet: bool = False) -> SDPResult:
+        # statistics of the last backend solve, wall time of the whole call
+        wall = time.perf_counter() - t_start
+        stats = (solver_stats(solver if meth != "single" else "numpy", None, wall)
+                 if last is None else dataclasses.replace(last, wall_time=wall))
+        fields = {"message": message, "t_upper": t_upper, "method": meth, "iterations": iters,
+                  "history": history, "solver_stats": stats}
         if w is None:
-            if status in ("inaccurate", "error"):
-                warnings.warn(message, InaccurateSolveWarning, stacklevel=3)
-            return SDPResult(status, message, None, None, None, None, None, False, t_upper,
-                             meth, iters, history, 0.0, stats)
+            warn_if_inaccurate(status, message, stacklevel=3)
+            return SDPResult(status=status, t=None, w=None, f=None, max_eig=None, min_f=None,
+                             prestress_stable=False, repaired_theta=0.0, **fields)
         w = _normalise(S, w)
         f = S @ w
         theta = 0.0
@@ -405,10 +328,11 @@ def prestress_stability(
             message += f"; mixed θ={theta:.3g} of the strict LP (13) stress to make f > 0"
         if min_f <= 0.0:
             message += "; f is not strict (min f ≤ 0)"
-        if status in ("inaccurate", "error") and not quiet:
-            warnings.warn(message, InaccurateSolveWarning, stacklevel=3)
-        return SDPResult(status, message, t, w, f, max_eig, min_f, stable, t_upper, meth,
-                         iters, history, theta, stats)
+        if not quiet:
+            warn_if_inaccurate(status, message, stacklevel=3)
+        fields["message"] = message
+        return SDPResult(status=status, t=t, w=w, f=f, max_eig=max_eig, min_f=min_f,
+                         prestress_stable=stable, repaired_theta=theta, **fields)
 
     if n == 0:
         # No floppy modes: nothing to block (first-order jammed when f is strict).
@@ -416,14 +340,16 @@ def prestress_stability(
             s0 = float(S[:, 0].sum())
             w = np.array([m / s0]) if s0 != 0.0 else None
         else:
-            _, w, _ = _interior_point(S)
+            _, w, _ = _start(S)
         if w is None or (S @ w).min() < -SDP_F_NEG_TOL:
             return finish("infeasible", "no floppy modes, and no proper self-stress", None,
                           None, "single")
         f = S @ w
-        return SDPResult("optimal", "no floppy modes: H_V is empty, t = +inf", math.inf, w,
-                         f, -math.inf, float(f.min()), bool(f.min() > 0), math.inf,
-                         "single", 0, (), 0.0, _stats("numpy", None, 0.0))
+        return SDPResult(status="optimal", message="no floppy modes: H_V is empty, t = +inf",
+                         t=math.inf, w=w, f=f, max_eig=-math.inf, min_f=float(f.min()),
+                         prestress_stable=bool(f.min() > 0), t_upper=math.inf, method="single",
+                         iterations=0, history=(), repaired_theta=0.0,
+                         solver_stats=solver_stats("numpy", None, 0.0))
 
     # ---- n_ss = 1: the only candidate is f = M S / eᵀS ------------------------
     if nss == 1:
@@ -441,7 +367,7 @@ def prestress_stability(
                       "single")
 
     # ---- a strictly positive start (and the feasibility test) ---------------
-    st0, w0, eps0 = _interior_point(S)
+    st0, w0, eps0 = _start(S)
     if st0 == "infeasible" or (eps0 is not None and eps0 < -SDP_F_NEG_TOL):
         return finish("infeasible", "no proper self-stress: S w ≥ 0, eᵀS w = M has no "
                       f"solution (LP (13) ε* = {eps0})", None, None,
@@ -453,15 +379,15 @@ def prestress_stability(
     use_direct = method == "direct" or (method == "auto" and n <= SDP_DIRECT_MAX_N)
     fallback_note = ""
     if use_direct:
-        status_cv, w, t_solver, prob = _small_sdp(S, G, solver, options)
-        mapped = _SDP_STATUS_TABLE[solver].get(status_cv, "error")
+        sol = solve_sdp(S, G, solver=solver, options=options)
+        status_cv, w, t_solver, mapped = sol.backend_status, sol.w, sol.t, sol.status
         message = f"direct SDP ({solver}, n_floppy={n}): backend status {status_cv!r}"
         if w is None and method == "auto":
             use_direct = False  # fall through to the cutting plane
             fallback_note = message + " (no solution); fell back to the cutting plane; "
         elif w is None:
             return finish("error" if mapped != "infeasible" else mapped, message, None, None,
-                          "direct", prob=prob)
+                          "direct", last=sol.solver_stats)
     if use_direct:
         # Verify: the solver's t must match the recomputed one.
         eigs = np.linalg.eigvalsh(_combo(_normalise(S, w), G))
@@ -477,7 +403,8 @@ def prestress_stability(
             status = "inaccurate"
             message += (f"; solver t={t_solver} vs recomputed {t_rec:.6g} "
                         f"(SDP_CP_GAP_RTOL={SDP_CP_GAP_RTOL:g})")
-        return finish(status, message, w, t_solver, "direct", prob=prob, w0=w0, eps0=eps0)
+        return finish(status, message, w, t_solver, "direct", last=sol.solver_stats, w0=w0,
+                      eps0=eps0)
 
     # ---- cutting plane / eigenvalue subspace ----------------------------------
     # P: orthonormal (n, p) subspace; GP[k] = G_k P is kept up to date so that
@@ -491,13 +418,14 @@ def prestress_stability(
     t_up = math.inf
     status = "inaccurate"
     message = fallback_note + f"cutting plane ({solver}, n_floppy={n})"
-    prob = None
+    last = None
     it = 0
     quiet = False
     for it in range(1, max_iter + 1):
         Gp = np.einsum("ip,kiq->kpq", P, GP)  # Pᵀ G_k P
         Gp = 0.5 * (Gp + Gp.transpose(0, 2, 1))
-        st, w_new, t_new, prob = _small_sdp(S, Gp, solver, options)
+        sol = solve_sdp(S, Gp, solver=solver, options=options)
+        st, w_new, t_new, last = sol.backend_status, sol.w, sol.t, sol.solver_stats
         if w_new is None or t_new is None:
             message += f"; small SDP failed at iteration {it} (status {st!r})"
             break
@@ -529,7 +457,7 @@ def prestress_stability(
         V = vecs - P @ (P.T @ vecs)
         V -= P @ (P.T @ V)
         Q, R = np.linalg.qr(V)
-        Q = Q[:, np.abs(np.diag(R)) > 1e-8]
+        Q = Q[:, np.abs(np.diag(R)) > SDP_CP_NEW_DIRECTION_TOL]
         if Q.shape[1] == 0:
             message += (f"; subspace stalled at iteration {it} "
                         f"(gap {t_up - best_t:.3g}, solver accuracy)")
@@ -538,5 +466,5 @@ def prestress_stability(
         GP = np.concatenate([GP, G @ Q], axis=2)
     else:
         message += f"; no convergence in {max_iter} iterations (gap {t_up - best_t:.3g})"
-    return finish(status, message, best_w, t_up, "cutting_plane", it, tuple(history), prob,
+    return finish(status, message, best_w, t_up, "cutting_plane", it, tuple(history), last,
                   w0=w0, eps0=eps0, quiet=quiet)
