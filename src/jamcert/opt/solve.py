@@ -23,7 +23,7 @@ tolerance; the message says so and ``backend_status`` keeps the raw status.
 
 cvxpy is imported only inside the functions that solve (it costs ~1 s; the CLI reads
 `LP_SOLVERS` at start-up).
-May import: errors, tolerances.
+May import: errors, tolerances, and opt.checks, opt.results.
 """
 
 from __future__ import annotations
