@@ -5,13 +5,13 @@ import json
 import numpy as np
 import pytest
 
+from jamcert import certify
 from jamcert.cli import main
 from jamcert.errors import InvalidPackingError
 from jamcert.geometry.contacts import contact_network
 from jamcert.geometry.pw import pw_contact
 from jamcert.io import save_packing
 from jamcert.packing import Packing, dof_model
-from jamcert.pipeline import certify
 from jamcert.rigidity.assembly import assemble
 from jamcert.scenes import scene
 from jamcert.snap import SnapError, size_derivative, snap_to_contact
@@ -276,20 +276,20 @@ def test_sqp_iterates_never_overlap(md_ellipses, monkeypatch):
         return pair_geometry(pk, i[keep], j[keep], img[keep])[0].min()
 
     seen = []
-    restore = snap._restore
+    restore = snap.restore
 
     def checked(packing, grow, net):
         out = restore(packing, grow, net)
-        if out[0] is not None:
-            seen.append(min_zeta(out[0]))
+        if out.packing is not None:
+            seen.append(min_zeta(out.packing))
         return out
 
-    monkeypatch.setattr(snap, "_restore", checked)
+    monkeypatch.setattr(snap, "restore", checked)
     packing, contacts, forces, stats = md_ellipses
     res = snap_to_contact(packing, forces=forces, method="sqp")
     assert len(seen) >= 2 and min(seen) >= -1e-14
     assert min_zeta(res.packing) >= -1e-14
-    monkeypatch.setattr(snap, "_restore", restore)
+    monkeypatch.setattr(snap, "restore", restore)
     ref = snap_to_contact(packing, forces=forces, method="newton")
     assert res.scale == pytest.approx(ref.scale, rel=1e-12)
     np.testing.assert_allclose(res.packing.centers, ref.packing.centers, atol=1e-8)

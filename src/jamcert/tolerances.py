@@ -233,6 +233,59 @@ SQP_T_TOL = 1e-14
 
 SQP_DONE_STEP = 1e-9
 
+#: Newton iterations without a gain of SNAP_STALL_RATIO in max(max |ζ|, residual) after
+#: which the equations count as inconsistent (or, with POLISH_ZETA, degenerate):
+#: quadratic convergence gains far more than a factor 2 in 4 steps.
+SNAP_STALL_ITER = 4
+SNAP_STALL_RATIO = 0.5
+
+#: Active-set rounds (contacts dropped for negative multipliers / added for overlaps)
+#: before the snap gives up: each round changes the list of a nearly jammed packing
+#: only by its few spurious or missing contacts.
+SNAP_MAX_ROUNDS = 4
+
+#: Damped Newton steps (longer than SNAP_MAX_STEP) allowed per round: more means the
+#: start is not a small correction away from a jamming point.
+SNAP_MAX_DAMPED = 10
+
+#: Initial SQP trust radius (same units as SNAP_MAX_STEP): a fifth of the largest step.
+SQP_DELTA0 = 1e-2
+
+#: Largest SQP step (same units as SNAP_MAX_STEP) after which a stable active set goes
+#: to the Newton polish: steps that small mean the end point is near, where Newton
+#: converges quadratically (a failed polish only costs one try).
+SQP_POLISH_STEP = 1e-4
+
+#: Newton polishes tried at the SQP's end point before it gives up.
+SQP_MAX_POLISH = 5
+
+#: Augmented-Lagrangian weight k of the QP model, relative to max |H(f)| / max |J_w J_wᵀ|;
+#: large enough that μ (the proximal term keeping the model concave) stays small.
+SQP_PENALTY = 1e5
+
+#: Trust-region ratios of actual to predicted gain in t: below SQP_GOOD_RATIO the
+#: second-order correction is tried and the radius does not grow; below
+#: SQP_ACCEPT_RATIO the step is rejected (the usual 3/4 and 1/10 of trust-region methods).
+SQP_GOOD_RATIO = 0.75
+SQP_ACCEPT_RATIO = 0.1
+
+#: A step counts as limited by the trust radius (which then doubles) when it is at
+#: least this fraction of it (an interior-point QP ends within its tolerance of the
+#: box, not on it).
+SQP_AT_BOUNDARY = 0.99
+
+#: Pairs with ζ below SQP_NEAR_RADII × the trust radius also enter the QP: a step of
+#: the radius changes ζ by about twice the radius, so ten keeps a margin.
+SQP_NEAR_RADII = 10.0
+
+#: Size restorations per SQP trial: the closed form for two growing particles is exact,
+#: pairs with a frozen partner take Newton steps (quadratic: 8 are many).
+SQP_RESTORE_ITER = 8
+
+#: Extra shrink (log-size) after a restoration, to land on the feasible side of the
+#: rounding of ζ (a few ulps of 1).
+SQP_RESTORE_MARGIN = 4e-16
+
 # ──── Generator ───────────────────────────────────────────────────────────────
 
 #: Relative gap (in units of the pair's bounding radius) below which the conservative

@@ -7,41 +7,17 @@ only with a hand-set ``rank_rtol``.  Closing the gaps alone is not enough: with 
 contacts than degrees of freedom (ellipses, ellipsoids) the configurations with every
 contact touching form a manifold, and at a generic point of it A has no self-stress
 at all.  The jamming point the MD approaches as p → ∞ is the point of that manifold
-where the particles are largest.  :func:`snap_to_contact` finds it by Newton's method
-on the optimality conditions of
-
-    maximise t  subject to  ζ_c(Q, t) = 0 for every contact c,
-
-with Q the particle coordinates (the DOF model's exponential chart) and t the
-logarithm of a common size factor of the mobile particles.  With multipliers f
-(the Lagrangian t + Σ f_c ζ_c) the conditions are
-
-    A f = 0   (Eq. 5: f is a self-stress),   1 + cᵀ f = 0,   ζ(Q, t) = 0,
-
-with c = ∂ζ/∂t, and Newton's step solves the sparse symmetric system
-
-    [ H(f)  0   A ] [δQ]     [ A f      ]
-    [ 0     0   cᵀ] [δt] = − [ 1 + cᵀ f ]
-    [ Aᵀ    c   0 ] [δf]     [ ζ        ]
-
-with H(f) the stress matrix of Eq. (20).  (The t-derivatives of A and c are left out
-of the matrix: they multiply δt, which is O(ζ); convergence stays superlinear.)  The
-system is regular exactly when the network has one self-stress and H(f) is definite
-on the floppy modes — the pre-stress stability of Section IV — so a well-jammed
-network converges in a few iterations from the MD state, with the MD forces as the
-starting multipliers.  By the envelope theorem at λ* (notation of
-:mod:`jamcert.geometry.pw`: Y = λ P_B + (1 − λ) P_A, n = Y⁻¹ r, s = λ(1 − λ)),
-
-    c = ∂ζ/∂t = −2 s [(1 − λ) nᵀ P_A n · [A mobile] + λ nᵀ P_B n · [B mobile]],
-
-which is −2(1 + ζ) when both particles grow; frozen particles keep their size.
+where the particles are largest; :func:`snap_to_contact` finds it.
 
 The snapped packing is a different packing from the input (by the reported
 displacements, O(1/p)); a certificate of it says nothing rigorous about the unsnapped
-one.  Contacts whose multiplier comes out negative are dropped (they would open on
-further compression) and non-contacts that would overlap are added, up to
-``MAX_ROUNDS`` times (an active-set loop).  When Newton fails, ``method="auto"`` falls
-back to the overlap-free SQP of :mod:`jamcert.snap.sqp`.
+one.
+
+Holds the API, :func:`snap_to_contact` and :class:`SnapResult`, and the choice of
+method; the methods live in the submodules: :mod:`jamcert.snap.newton` (Newton on the
+optimality conditions, with the active-set rounds) and :mod:`jamcert.snap.sqp` (the
+overlap-free SQP fallback, built on newton).  May import: errors, tolerances, packing,
+geometry, rigidity, opt, and its own submodules.
 """
 
 from __future__ import annotations
@@ -49,33 +25,26 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
 from ..errors import InvalidPackingError, SnapError
-from ..geometry.contacts import ContactNetwork, contact_network, pair_key
-from ..packing import Packing, dof_model, local_width, move
+from ..geometry.contacts import contact_network, pair_key
+from ..packing import Packing, dof_model, local_width
 from ..rigidity.assembly import assemble
-from ..tolerances import POLISH_ZETA, SNAP_MAX_STEP, SNAP_TOL
+from ..tolerances import SNAP_TOL
+from . import sqp as snap_sqp
+from .newton import initial_stress, move_and_grow, newton_rounds, relative_residual, size_derivative
 
-#: Newton iterations per active-set round before giving up.
+__all__ = ["METHODS", "SnapError", "SnapResult", "initial_stress", "move_and_grow",
+           "size_derivative", "snap_to_contact"]
+
+#: Default Newton iterations per active-set round (``max_iter``).
 MAX_ITER = 25
 
-#: Newton iterations without halving max |ζ| after which the equations count as
-#: inconsistent (quadratic convergence gains far more per step).
-STALL_ITER = 4
-
-#: Active-set rounds (contacts dropped for negative multipliers / added for overlaps).
-MAX_ROUNDS = 4
-
-MAX_DAMPED = 10
-
-#: Most QPs of the SQP fallback (``method="sqp"``, or ``"auto"`` after Newton fails;
-#: :mod:`jamcert.snap.sqp`).
+#: Default most QPs of the SQP fallback (``sqp_max_iter``; ``method="sqp"``, or
+#: ``"auto"`` after Newton fails; :mod:`jamcert.snap.sqp`).
 SQP_MAX_ITER = 200
 
 METHODS = ("auto", "newton", "sqp")
-
 
 
 @dataclass(frozen=True)
@@ -146,211 +115,6 @@ class SnapResult:
         return out
 
 
-def size_derivative(packing: Packing, net: ContactNetwork, grow=None) -> np.ndarray:
-    """c_c = ∂ζ_c/∂t for a common log-size t of the particles ``grow`` (module docstring).
-
-    ``grow`` defaults to the mobile particles.  Uses the λ* stored in ``net`` (by the
-    envelope theorem λ* need not be differentiated).
-    """
-    grow = ~packing.frozen if grow is None else np.asarray(grow, dtype=bool)
-    P = packing.shape_matrices_inv()
-    r = packing.centers[net.j] - packing.centers[net.i]
-    if packing.periodic:
-        r = r + net.image @ packing.box
-    lam = net.lam
-    Y = lam[:, None, None] * P[net.j] + (1.0 - lam)[:, None, None] * P[net.i]
-    n = np.linalg.solve(Y, r[..., None])[..., 0]
-    qa = np.einsum("ci,cij,cj->c", n, P[net.i], n)
-    qb = np.einsum("ci,cij,cj->c", n, P[net.j], n)
-    s = lam * (1.0 - lam)
-    return -2.0 * s * ((1.0 - lam) * qa * grow[net.i] + lam * qb * grow[net.j])
-
-
-def move_and_grow(packing: Packing, local, dt, grow) -> Packing:
-    """``packing`` moved by the local coordinates ``local`` (exponential chart,
-    :func:`jamcert.pipeline.witness.move`) with the semiaxes of ``grow`` scaled by e^dt."""
-    moved = move(packing, local)
-    semi = moved.semiaxes.copy()
-    semi[grow] *= np.exp(dt)
-    return moved.replace(semiaxes=semi)
-
-
-def initial_stress(A, c):
-    """The approximate self-stress f minimising ‖A f‖ subject to cᵀ f = −1.
-
-    f ∝ (AᵀA + εI)⁻¹ c (one inverse-iteration step towards A's smallest right singular
-    vector, weighted by c), with ε = 1e-12 ‖A‖²_max keeping AᵀA regular.
-    """
-    m = A.shape[1]
-    G = (A.T @ A).tocsc()
-    eps = 1e-12 * max(float(abs(G).max()), 1e-300)
-    y = spla.splu((G + eps * sp.identity(m, format="csc")).tocsc()).solve(c)
-    return -y / float(c @ y)
-
-
-def _residual(A, f):
-    num = np.linalg.norm(A @ f)
-    den = np.linalg.norm(abs(A) @ np.abs(f))
-    return float(num / den) if den > 0 else np.inf
-
-
-def _kkt_step(H, A, c, f, zeta):
-    """Newton step (δQ, δt, δf) of the optimality conditions (module docstring).
-
-    A proximal term −εI in the (f, f) block (ε = 1e-10 ‖A‖²) keeps the matrix regular
-    when the network has several self-stresses (f then is not unique); it changes
-    the step, never the fixed point (δ = 0 still means ζ = 0, A f = 0).
-    """
-    n, m = A.shape
-    cc = sp.csc_matrix(c[None, :])
-    eps = 1e-10 * max(float(abs(A).max()), 1e-300) ** 2
-    K = sp.bmat([[H, None, A], [None, sp.csc_matrix((1, 1)), cc],
-                 [A.T, cc.T, -eps * sp.identity(m)]], format="csc")
-    rhs = -np.concatenate([A @ f, [1.0 + c @ f], zeta])
-    try:
-        x = spla.splu(K).solve(rhs)
-    except RuntimeError as exc:  # exactly singular: a first-order mechanism
-        raise SnapError(f"snap_to_contact: the optimality system is singular ({exc}): the "
-                        "network has a mechanism that its self-stress does not block") from None
-    return x[:n], x[n], x[n + 1:]
-
-
-def _gauss_newton_step(A, c, zeta):
-    """Minimum-norm solution of [Aᵀ c] (δQ, δt) = −ζ (sparse augmented system)."""
-    n, m = A.shape
-    J = sp.hstack([A.T, sp.csc_matrix(c[:, None])], format="csc")
-    eps = 1e-14 * max(float(abs(J).max()), 1e-300) ** 2
-    K = sp.bmat([[sp.identity(n + 1, format="csc"), J.T], [J, -eps * sp.identity(m)]],
-                format="csc")
-    x = spla.splu(K).solve(np.concatenate([np.zeros(n + 1), -zeta]))
-    return x[:n], x[n]
-
-
-def _solve_network(packing, contact_list, f0, grow, tol, max_iter, amin):
-    """Newton iterations for one contact set.
-
-    Returns (packing, f, log_scale, local displacement, history, steps).
-    """
-    contacted = np.zeros(packing.n, dtype=bool)
-    for i, j, _ in contact_list:
-        contacted[i] = contacted[j] = True
-    # particles without contacts (rattlers) are fixed during the solve; the global
-    # translations are pinned when no frozen particle carries a contact
-    solve_frozen = packing.frozen | ~contacted
-    pin = packing.periodic and not (packing.frozen & contacted).any()
-    current = packing.replace(contacts=contact_list)
-    dof = dof_model(current.replace(frozen=solve_frozen), remove_global_translations=pin)
-    d = packing.dim
-    total = np.zeros((packing.n, local_width(d)))
-    log_scale = 0.0
-    f = None if f0 is None else np.asarray(f0, dtype=float)
-    history = []
-    steps = 0
-    damped = 0
-    mark = 0  # history index from which a stall is judged
-    polish = False  # Gauss–Newton on ζ = 0 alone, after the optimality system stalled
-    for it in range(max_iter + 1):
-        net = contact_network(current, check_overlaps=False)
-        system = assemble(current, net, dof)
-        A = system.A.tocsc()
-        c = size_derivative(current, net, grow)
-        if f is None:
-            f = initial_stress(A, c)
-        elif it == 0:
-            f = -f / float(c @ f)  # normalise: cᵀ f = −1
-        zmax = float(np.abs(net.zeta).max())
-        if polish:
-            f = initial_stress(A, c)
-        res = _residual(A, f)
-        history.append((zmax, res))
-        if zmax <= tol and (res <= tol or polish):
-            return current, f, log_scale, total, history, steps
-        merit = [max(h[0], 0.0 if polish else h[1])
-                 for h in history[max(mark, len(history) - 1 - STALL_ITER):]]
-        if len(merit) > STALL_ITER and merit[-1] > 0.5 * merit[0]:
-            if polish or zmax > POLISH_ZETA:
-                raise SnapError(
-                    f"snap_to_contact: max |ζ| stalls at {zmax:.3g} (‖Af‖/‖|A||f|‖ = "
-                    f"{res:.3g}): the contact equations have no solution near the packing — "
-                    "more contacts than its jamming point can close (e.g. a spurious "
-                    "contact in an overconstrained disk/sphere network)")
-            # several self-stresses and a degenerate optimum: the multipliers stall while
-            # the geometry is within POLISH_ZETA of the jamming point; close the gaps
-            polish = True
-            mark = len(history) - 1
-        if it == max_iter:
-            break
-        if polish:
-            dQ, dt = _gauss_newton_step(A, c, net.zeta)
-            df = 0.0
-        else:
-            dQ, dt, df = _kkt_step(system.stress_matrix(f).tocsc(), A, c, f, net.zeta)
-        local = dof.expand(dQ)
-        big = max(np.abs(local[:, :d]).max() / amin, np.abs(local[:, d:]).max(), abs(dt))
-        if not np.isfinite(big):
-            raise SnapError(f"snap_to_contact: Newton step {it + 1} is not finite")
-        if big > SNAP_MAX_STEP:  # damped Newton: at most SNAP_MAX_STEP per step, far from the optimum
-            damp = SNAP_MAX_STEP / big
-            local, dt, df = local * damp, dt * damp, df * damp
-            damped += 1
-            if damped > MAX_DAMPED:
-                raise SnapError(f"snap_to_contact: {damped} damped Newton steps (the last "
-                                f"asked for {big:.3g} particle sizes/radians): the contact "
-                                "network is not close to a jamming point")
-            mark = len(history)  # restart the stall count after a damped step
-        current = move_and_grow(current, local, dt, grow).replace(contacts=contact_list)
-        total += local
-        log_scale += dt
-        f = f + df
-        steps += 1
-    raise SnapError(f"snap_to_contact: not converged after {max_iter} Newton steps (max |ζ|, "
-                    f"‖Af‖/‖|A||f|‖) = {history[-1][0]:.3g}, {history[-1][1]:.3g} (tol {tol:g})")
-
-
-
-def _newton_rounds(packing, contact_list, f0, grow, tol, max_iter, amin):
-    """The active-set loop around :func:`_solve_network` (drop negative multipliers, add
-    overlapping pairs, at most MAX_ROUNDS rounds).
-
-    Returns (packing, f, contact list, dropped, added, history, steps, displacement,
-    log_scale).
-    """
-    current = packing
-    dropped, added, history = [], [], []
-    readded = set()
-    steps = 0
-    total = np.zeros((packing.n, local_width(packing.dim)))
-    log_scale = 0.0
-    for _round in range(MAX_ROUNDS):
-        current, f, dlog, dloc, hist, n_steps = _solve_network(
-            current, contact_list, f0, grow, tol, max_iter, amin)
-        steps += n_steps
-        total += dloc
-        log_scale += dlog
-        history += hist[1:] if history else hist
-        neg = np.array([k for k in np.flatnonzero(f < -tol * np.abs(f).max())
-                        if contact_list[k] not in readded], dtype=np.int64)
-        check = contact_network(current, tol=tol, check_overlaps=False)
-        over = np.flatnonzero(check.near["zeta"] < -tol)
-        if neg.size == 0 and over.size == 0:
-            return current, f, contact_list, dropped, added, history, steps, total, log_scale
-        keep = np.setdiff1d(np.arange(len(contact_list)), neg)
-        dropped += [contact_list[k] for k in neg]
-        new = [(int(check.near["i"][k]), int(check.near["j"][k]),
-                tuple(int(v) for v in check.near["image"][k])) for k in over]
-        # a dropped contact that overlaps once it may open is touching but unloaded:
-        # it goes back and stays (no cycling)
-        readded.update(c for c in new if c in dropped)
-        added += [c for c in new if c not in dropped]
-        dropped = [c for c in dropped if c not in readded]
-        contact_list = [contact_list[k] for k in keep] + new
-        f0 = np.concatenate([f[keep], np.zeros(len(new))])
-        if not contact_list:
-            raise SnapError("snap_to_contact: every contact was dropped")
-    raise SnapError(f"snap_to_contact: the active set still changes after {MAX_ROUNDS} "
-                    f"rounds (dropped {dropped}, added {added})")
-
-
 def snap_to_contact(packing: Packing, *, contacts=None, forces=None, tol: float = SNAP_TOL,
                     max_iter: int = MAX_ITER, method: str = "auto",
                     sqp_max_iter: int = SQP_MAX_ITER) -> SnapResult:
@@ -397,15 +161,14 @@ def snap_to_contact(packing: Packing, *, contacts=None, forces=None, tol: float 
         No contacts, every particle frozen, or bad ``tol``/``max_iter``/``forces``/
         ``method``/``sqp_max_iter``.
     SnapError
-        Newton: no convergence, a step larger than ``SNAP_MAX_STEP``, a singular system, or an
-        active set still changing after ``MAX_ROUNDS`` rounds.  SQP (and ``"auto"`` when
+        Newton: no convergence, more than ``SNAP_MAX_DAMPED`` steps longer than
+        ``SNAP_MAX_STEP``, a singular system, or an active set still changing after
+        ``SNAP_MAX_ROUNDS`` rounds.  SQP (and ``"auto"`` when
         both fail): no jamming point found within ``sqp_max_iter`` QPs, or the trust
         region collapsed; the message gives both reasons.
     OverlapError
         The input already overlaps.
     """
-    from . import sqp as snap_sqp  # the fallback imports this module's Newton parts
-
     if method not in METHODS:
         raise InvalidPackingError(f"snap_to_contact: method must be one of {METHODS} "
                                   f"(got {method!r})")
@@ -440,7 +203,7 @@ def snap_to_contact(packing: Packing, *, contacts=None, forces=None, tol: float 
     out = None
     if method in ("auto", "newton"):
         try:
-            out = _newton_rounds(packing, contact_list, forces, grow, tol, max_iter, amin)
+            out = newton_rounds(packing, contact_list, forces, grow, tol, max_iter, amin)
         except SnapError as exc:
             if method == "newton":
                 raise
@@ -448,15 +211,18 @@ def snap_to_contact(packing: Packing, *, contacts=None, forces=None, tol: float 
     if out is None:
         used = "sqp"
         try:
-            out, total_sqp, log_sqp, sqp_iters, _hist = snap_sqp.sqp(
-                packing, contact_list, forces, grow, tol, max_iter, amin, sqp_max_iter)
+            climb = snap_sqp.sqp(packing, contact_list, forces, grow, tol, max_iter, amin,
+                                 sqp_max_iter)
         except SnapError as exc:
             if newton_error is None:
                 raise
             raise SnapError(f"{exc}; Newton failed before: {newton_error}") from None
-    current, f, final_list, dropped, added, history, steps, total, log_scale = out
-    total = total + total_sqp
-    log_scale += log_sqp
+        out, total_sqp, log_sqp, sqp_iters = (climb.polish, climb.displacement,
+                                              climb.log_scale, climb.iterations)
+    current, f, final_list = out.packing, out.forces, out.contacts
+    dropped, added, history, steps = out.dropped, out.added, out.history, out.steps
+    total = out.displacement + total_sqp
+    log_scale = out.log_scale + log_sqp
     if used == "sqp":  # contact changes relative to the input list
         old = {pair_key(*cc): cc for cc in contact_list}
         new = {pair_key(*cc): cc for cc in final_list}
@@ -478,7 +244,7 @@ def snap_to_contact(packing: Packing, *, contacts=None, forces=None, tol: float 
         max_rotation=float(np.abs(rot).max() if packing.dim == 2
                            else np.linalg.norm(rot, axis=1).max()),
         zeta_before=before, zeta_after=float(np.abs(final.zeta).max()),
-        residual=_residual(system.A.tocsc(), f), min_force=float((f / f.mean()).min()),
+        residual=relative_residual(system.A.tocsc(), f), min_force=float((f / f.mean()).min()),
         min_other_zeta=float(near.min()) if near.size else None,
         iterations=steps, dropped=tuple(dropped), added=tuple(added),
         history=tuple(history), method=used, sqp_iterations=sqp_iters,

@@ -12,33 +12,122 @@ the previous QP's duals, made negative definite by an augmented-Lagrangian term 
 active pairs and a small adaptive proximal term; every iterate is overlap-free (exact
 size restoration) and t increases at every accepted step; a second-order correction
 shifts the constraints by their curvature.  When the active set settles, the active
-pairs and duals go to the Newton polish of :mod:`jamcert.snap`, so ζ = 0 holds
-exactly.  Design and measurements: docs/snap.md.
+pairs and duals go to the Newton polish (:func:`jamcert.snap.newton.newton_rounds`), so
+ζ = 0 holds exactly.  Design and measurements: docs/snap.md.
+
+:func:`restore` (the size restoration) is public: it is the step that keeps every
+iterate overlap-free, and tests observe it.  May import: errors, tolerances, packing,
+geometry, rigidity, opt, and :mod:`jamcert.snap.newton` (never the package itself).
 """
 
 from __future__ import annotations
+
+from typing import NamedTuple
 
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from ..errors import SnapError
 from ..geometry.contacts import ContactNetwork, candidate_pairs, contact_network, pair_geometry, pair_key
 from ..opt.solve import solve_qp
-from ..packing import dof_model, local_width
+from ..packing import Packing, dof_model, local_width
 from ..rigidity.assembly import assemble
-from ..tolerances import SNAP_MAX_STEP, SQP_ACTIVE, SQP_DONE_STEP, SQP_MIN_DELTA, SQP_NEAR, SQP_T_TOL
-from . import SnapError, _newton_rounds, move_and_grow, size_derivative
+from ..tolerances import (
+    SNAP_MAX_STEP,
+    SQP_ACCEPT_RATIO,
+    SQP_ACTIVE,
+    SQP_AT_BOUNDARY,
+    SQP_DELTA0,
+    SQP_DONE_STEP,
+    SQP_GOOD_RATIO,
+    SQP_MAX_POLISH,
+    SQP_MIN_DELTA,
+    SQP_NEAR,
+    SQP_NEAR_RADII,
+    SQP_PENALTY,
+    SQP_POLISH_STEP,
+    SQP_RESTORE_ITER,
+    SQP_RESTORE_MARGIN,
+    SQP_T_TOL,
+)
+from .newton import NewtonRounds, move_and_grow, newton_rounds, size_derivative
 
-SQP_DELTA0 = 1e-2
 
-SQP_POLISH_STEP = 1e-4
+class Restored(NamedTuple):
+    """Outcome of :func:`restore`.
 
-SQP_MAX_POLISH = 5
+    Attributes
+    ----------
+    packing : Packing or None
+        The shrunk packing, None when overlaps remain after ``SQP_RESTORE_ITER`` tries.
+    log_scale : float
+        Change of the common log-size of the growing particles (≤ 0).
+    net : ContactNetwork
+        The pairs' network at the returned sizes.
+    """
 
-#: Augmented-Lagrangian weight k of the QP model, relative to max |H(f)| / max |J_w J_wᵀ|;
-#: large enough that μ (the proximal term keeping the model concave) stays small.
-SQP_PENALTY = 1e5
+    packing: Packing | None
+    log_scale: float
+    net: ContactNetwork
 
+
+class Trial(NamedTuple):
+    """One trial step of the SQP (:func:`_trial`).
+
+    Attributes
+    ----------
+    packing : Packing or None
+        The moved packing after restoration (None: restoration failed).
+    actual : float
+        Actual gain in t (the step's δt plus the restoration shrink).
+    predicted : float
+        The model's gain δt + ½ δQᵀ H(f) δQ.
+    step : float
+        Step size (translations over ``amin``, rotations, δt).
+    local : (N, d + n_rot) float array
+        The local move.
+    net : ContactNetwork
+        Every candidate pair's network at the restored packing.
+    shrink : float
+        The restoration's change of log-size.
+    moved : Packing
+        The moved packing before restoration.
+    """
+
+    packing: Packing | None
+    actual: float
+    predicted: float
+    step: float
+    local: np.ndarray
+    net: ContactNetwork
+    shrink: float
+    moved: Packing
+
+
+class SQPResult(NamedTuple):
+    """Outcome of :func:`sqp`.
+
+    Attributes
+    ----------
+    polish : NewtonRounds
+        The Newton polish from the SQP's end point (the snapped packing).
+    displacement : (N, d + n_rot) float array
+        The SQP's own local move (the polish's is in ``polish``).
+    log_scale : float
+        The SQP's own change of log-size.
+    iterations : int
+        QPs solved.
+    history : list of tuple
+        One entry per QP: (iteration, "qp failed", radius) or (iteration, actual gain,
+        step, radius, μ, active pairs, accepted).
+    """
+
+    polish: NewtonRounds
+    displacement: np.ndarray
+    log_scale: float
+    iterations: int
+    history: list
 
 
 def _pairs_network(packing, i, j, image):
@@ -55,18 +144,30 @@ def _all_pairs(packing):
     return _pairs_network(packing, i[keep], j[keep], img[keep])
 
 
-def _restore(packing, grow, net):
-    """Shrink the growing particles until no pair overlaps: (packing, log-size change, net).
+def restore(packing: Packing, grow, net: ContactNetwork) -> Restored:
+    """Shrink the growing particles until no pair of ``net`` overlaps.
 
     For two growing particles 1 + ζ scales exactly as e^(−2t) (μ of the PW function
     scales with the sizes), so s = ½ log(1 + ζ_min) closes the worst overlap at once;
     pairs with a frozen partner take Newton steps s = ζ/|c| on the exact ζ.
+
+    Parameters
+    ----------
+    packing : Packing
+    grow : (N,) bool array
+        The particles that shrink (by a common factor).
+    net : ContactNetwork
+        The pairs to keep overlap-free, at ``packing`` (exact ζ).
+
+    Returns
+    -------
+    Restored
     """
     s_total = 0.0
-    for _ in range(8):
+    for _ in range(SQP_RESTORE_ITER):
         bad = net.zeta < 0.0
         if not bad.any():
-            return packing, s_total, net
+            return Restored(packing, s_total, net)
         both = grow[net.i] & grow[net.j]
         s = 0.0
         if (bad & both).any():
@@ -75,15 +176,15 @@ def _restore(packing, grow, net):
         if one.any():
             c = size_derivative(packing, net.select(np.flatnonzero(one)), grow)
             s = min(s, float((net.zeta[one] / np.abs(c)).min()))
-        s -= 4e-16  # land on the feasible side of rounding
+        s -= SQP_RESTORE_MARGIN  # land on the feasible side of rounding
         semi = packing.semiaxes.copy()
         semi[grow] *= np.exp(s)
         packing = packing.replace(semiaxes=semi)
         s_total += s
         net = _pairs_network(packing, net.i, net.j, net.image)
     if (net.zeta < 0.0).any():
-        return None, s_total, net
-    return packing, s_total, net
+        return Restored(None, s_total, net)
+    return Restored(packing, s_total, net)
 
 
 def _positive_definite(K):
@@ -127,25 +228,35 @@ def _solve_qp(Kq, lin, A, c, zeta, bound):
     return res.x[:n], float(res.x[n]), res.z[:m]
 
 
-def _trial(current, dof, grow, amin, H, dQ, dt):
-    """Move by (δQ, δt), then restore feasibility: (packing or None, actual gain in t,
-    predicted gain δt + ½ δQᵀ H(f) δQ, step size, local move, pairs network, restoration
-    shrink, the moved packing before restoration)."""
+def _trial(current, dof, grow, amin, H, dQ, dt) -> Trial:
+    """Move by (δQ, δt), then restore feasibility (:func:`restore`)."""
     d = current.dim
     local = dof.expand(dQ)
     step = max(np.abs(local[:, :d]).max() / amin, np.abs(local[:, d:]).max(), abs(dt))
     pred = dt + 0.5 * float(dQ @ (H @ dQ))
     moved = move_and_grow(current, local, dt, grow)
-    trial, s, trial_net = _restore(moved, grow, _all_pairs(moved))
-    return trial, dt + s, pred, step, local, trial_net, s, moved
+    back = restore(moved, grow, _all_pairs(moved))
+    return Trial(back.packing, dt + back.log_scale, pred, step, local, back.net, back.log_scale,
+                 moved)
 
 
-def sqp(packing, contact_list, f0, grow, tol, max_iter, amin, sqp_max_iter):
+def sqp(packing: Packing, contact_list, f0, grow, tol: float, max_iter: int, amin: float,
+        sqp_max_iter: int) -> SQPResult:
     """Trust-region SQP from ``packing`` to a local maximum of t with no overlap.
 
-    Every iterate is feasible (ζ ≥ 0 for every candidate pair, by :func:`_restore`), and
-    t increases at every accepted step.  Returns (the result of :func:`_newton_rounds`
-    from the SQP's end point, its displacement, log-scale and the SQP history).
+    Every iterate is feasible (ζ ≥ 0 for every candidate pair, by :func:`restore`), and
+    t increases at every accepted step.  The parameters are those of
+    :func:`jamcert.snap.newton.newton_rounds` (``max_iter`` is the polish's), plus
+    ``sqp_max_iter``, the most QPs.
+
+    Returns
+    -------
+    SQPResult
+
+    Raises
+    ------
+    SnapError
+        No jamming point within ``sqp_max_iter`` QPs, or the trust region collapsed.
     """
     d = packing.dim
     pin = packing.periodic and not packing.frozen.any()
@@ -162,12 +273,12 @@ def sqp(packing, contact_list, f0, grow, tol, max_iter, amin, sqp_max_iter):
                 for (a, b, img), v in zip(zip(net0.i, net0.j, net0.image), f0) if v > 0}
     current = packing
     allnet = _all_pairs(current)
-    current, log_scale, allnet = _restore(current, grow, allnet)  # (no-op: input checked)
+    current, log_scale, allnet = restore(current, grow, allnet)  # (no-op: input checked)
     total = np.zeros((packing.n, local_width(d)))
     delta, mu = SQP_DELTA0, None
     history, stable, last_active, polish_error, polishes = [], 0, None, None, 0
     for it in range(sqp_max_iter):
-        sel = np.flatnonzero((allnet.zeta < max(SQP_NEAR, 10 * delta))
+        sel = np.flatnonzero((allnet.zeta < max(SQP_NEAR, SQP_NEAR_RADII * delta))
                              | np.array([pair_key(a, b, g) in fmap for a, b, g in
                                          zip(allnet.i, allnet.j, allnet.image)], dtype=bool))
         net = allnet.select(sel)
@@ -204,7 +315,7 @@ def sqp(packing, contact_list, f0, grow, tol, max_iter, amin, sqp_max_iter):
         dQ, dt, z = qp
         trial, actual, pred, step, local, trial_net, s, moved = _trial(
             current, dof, grow, amin, H, dQ, dt)
-        if trial is None or actual < 0.75 * pred:
+        if trial is None or actual < SQP_GOOD_RATIO * pred:
             # second-order correction: the QP again with each pair's constraint shifted by
             # its nonlinearity at the trial point (curved constraints of weak contacts
             # otherwise cap the step through the restoration shrink)
@@ -213,10 +324,10 @@ def sqp(packing, contact_list, f0, grow, tol, max_iter, amin, sqp_max_iter):
             qp2 = _solve_qp(Kq, k * (Jw @ (net.zeta + bend)[act]), A, c, net.zeta + bend, bound)
             if qp2 is not None:
                 t2 = _trial(current, dof, grow, amin, H, qp2[0], qp2[1])
-                if t2[0] is not None and (trial is None or t2[1] > actual):
+                if t2.packing is not None and (trial is None or t2.actual > actual):
                     dQ, dt, z = qp2
                     trial, actual, pred, step, local, trial_net, s, moved = t2
-        accept = trial is not None and actual > 0 and (pred <= 0 or actual >= 0.1 * pred)
+        accept = trial is not None and actual > 0 and (pred <= 0 or actual >= SQP_ACCEPT_RATIO * pred)
         fmap = {kk: float(v) for kk, v in zip(keys, z) if v > 0}
         active = frozenset(kk for kk, v in zip(keys, z) if v > SQP_ACTIVE * max(z.max(), 1e-300))
         history.append((it, float(actual), float(step), float(delta), float(mu), len(active),
@@ -226,7 +337,7 @@ def sqp(packing, contact_list, f0, grow, tol, max_iter, amin, sqp_max_iter):
             current, allnet = trial, trial_net
             log_scale += actual
             total += local
-            if step >= 0.99 * delta and (pred <= 0 or actual >= 0.75 * pred):
+            if step >= SQP_AT_BOUNDARY * delta and (pred <= 0 or actual >= SQP_GOOD_RATIO * pred):
                 delta = min(2.0 * delta, SNAP_MAX_STEP)
             stable = stable + 1 if active == last_active else 0
             last_active = active
@@ -238,14 +349,14 @@ def sqp(packing, contact_list, f0, grow, tol, max_iter, amin, sqp_max_iter):
             contacts = sorted(active)
             fa = np.array([fmap[kk] for kk in contacts])
             try:
-                out = _newton_rounds(current, contacts, fa, grow, tol, max_iter, amin)
+                out = newton_rounds(current, contacts, fa, grow, tol, max_iter, amin)
             except SnapError as exc:  # not yet close enough: keep climbing
                 polish_error = str(exc)
                 stable = 0
                 if done and polishes >= SQP_MAX_POLISH:
                     break
             else:
-                return out, total, log_scale, it + 1, history
+                return SQPResult(out, total, log_scale, it + 1, history)
         if delta < SQP_MIN_DELTA:
             break
     raise SnapError(
