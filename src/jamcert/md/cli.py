@@ -11,7 +11,7 @@ from __future__ import annotations
 import json
 import sys
 
-import numpy as np
+from ..io import atomic_write, json_ready, save_packing
 
 
 def add_generate_parser(subparsers):
@@ -61,7 +61,7 @@ def run_generate(args):
         target_pressure=args.pressure, target_density=args.density, rng=args.seed,
         progress=not args.quiet, checkpoint=args.checkpoint, resume=args.resume,
         max_collisions=args.max_collisions)
-    summary = {k: _plain(v) for k, v in stats.items() if k not in ("history",)}
+    summary = {k: json_ready(v) for k, v in stats.items() if k not in ("history",)}
     if args.snap:
         from ..snap import SnapError, snap_to_contact
 
@@ -72,12 +72,10 @@ def run_generate(args):
         else:
             packing, forces = snap.packing, snap.forces
             contacts = list(packing.contacts)
-            summary["snap"] = _plain(snap.as_dict())
+            summary["snap"] = json_ready(snap.as_dict())
             summary["phi"] = packing.volume_fraction()
     write_packing(packing, args.output)
     if args.forces:
-        from ..io import atomic_write
-
         with atomic_write(args.forces, "w", encoding="utf-8") as fh:
             json.dump({"contacts": [[i, j, list(n)] for i, j, n in contacts],
                        "forces": [float(x) for x in forces], "stats": summary}, fh)
@@ -98,18 +96,4 @@ def run_generate(args):
 
 def write_packing(packing, path):
     """Write the packing with its contacts atomically (jamcert.io's native writer)."""
-    from ..io import save_packing
-
     save_packing(packing, path)
-
-
-def _plain(v):
-    if isinstance(v, np.ndarray):
-        return v.tolist()
-    if isinstance(v, (np.floating, np.integer)):
-        return v.item()
-    if isinstance(v, dict):
-        return {k: _plain(x) for k, x in v.items()}
-    if isinstance(v, tuple):
-        return [_plain(x) for x in v]
-    return v
