@@ -16,13 +16,13 @@ so nothing here touches pyplot's global state or needs a display.
 from __future__ import annotations
 
 import os
-import tempfile
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.patches import Ellipse, FancyArrowPatch, Polygon
 
+from .io import atomic_write
 from .packing import local_width
 from .tolerances import PLOT_MOTION_RTOL
 
@@ -245,7 +245,7 @@ def plot_certificate(packing, cert, *, ax=None, title=None):
 
 
 def save_figure(fig, path, *, dpi=150):
-    """Write ``fig`` to ``path`` atomically (temporary file in the same folder + os.replace).
+    """Write ``fig`` to ``path`` atomically (:func:`jamcert.io.atomic_write`).
 
     Parameters
     ----------
@@ -260,16 +260,7 @@ def save_figure(fig, path, *, dpi=150):
         The path written.
     """
     path = os.fspath(path)
-    folder = os.path.dirname(os.path.abspath(path))
-    base, ext = os.path.splitext(os.path.basename(path))
-    fmt = ext[1:].lower() or "png"
-    fd, tmp = tempfile.mkstemp(prefix=f".{base}.", suffix=f".tmp{ext}", dir=folder)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fig.savefig(fh, format=fmt, dpi=dpi, bbox_inches="tight")
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    fmt = os.path.splitext(path)[1][1:].lower() or "png"
+    with atomic_write(path, "wb") as fh:
+        fig.savefig(fh, format=fmt, dpi=dpi, bbox_inches="tight")
     return path

@@ -18,14 +18,15 @@ from __future__ import annotations
 
 import os
 import sys
-import tempfile
 import time
 
 import numpy as np
 
 from ..geometry.contacts import remove_rattlers
+from ..io import atomic_write
 from ..packing import Packing
 from . import network
+from ._kernels import ST_COUNT, ST_EMPTY, ST_EVENTS, ST_TIME
 from .engine import MDEngine, particle_volumes
 
 #: Size ratio and number fraction of large particles of the binary mixture, as in the
@@ -131,18 +132,6 @@ def random_start(semiaxes, box, rng, density=START_DENSITY, max_sweeps=200):
     raise RuntimeError("random_start: could not place the particles without overlap")
 
 
-def _atomic_savez(path, **arrays):
-    d = os.path.dirname(os.path.abspath(path)) or "."
-    fd, tmp = tempfile.mkstemp(dir=d, prefix=".tmp_md_", suffix=".npz")
-    os.close(fd)
-    try:
-        np.savez(tmp, **arrays)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-
-
 class _Progress:
     def __init__(self, enabled):
         self.enabled = enabled
@@ -230,7 +219,7 @@ def compress(engine, *, target_pressure=1e6, target_density=None,
         phi = engine.packing_fraction()
         hist.append([st["collisions"], p, np.nan if phi is None else phi, kappa])
         bar.update(st["collisions"], p, phi)
-        if res["collisions"] == 0 and res["status"] == 6:
+        if res["collisions"] == 0 and res["status"] == ST_EMPTY:
             break  # nothing can move
         if checkpoint is not None and time.perf_counter() - last_ck > CHECKPOINT_INTERVAL:
             st["history"] = hist
@@ -252,7 +241,8 @@ def save_checkpoint(path, engine, st, extra=None):
     arrays["proto_history"] = np.array(st.get("history", []), dtype=float).reshape(-1, 4)
     for k, v in (extra or {}).items():
         arrays[f"extra_{k}"] = np.asarray(v)
-    _atomic_savez(path, **arrays)
+    with atomic_write(path, "wb") as fh:
+        np.savez(fh, **arrays)
 
 
 def load_checkpoint(path):
@@ -289,7 +279,8 @@ def measure_network(engine, *, n_collisions=None, kT=1.0):
         done += res["collisions"]
         t_total += res["t"]
         virial += res["virial"]
-        if res["status"] == 6 or (res["collisions"] == 0 and res["status"] in (0, 1, 7)):
+        if res["status"] == ST_EMPTY or (res["collisions"] == 0
+                                         and res["status"] in (ST_COUNT, ST_TIME, ST_EVENTS)):
             break
     engine.logging = False
     log_i, log_f = engine.take_log()
@@ -378,7 +369,7 @@ def generate_packing(n, dim, *, semiaxes=None, ratio=1.0, beta=0.5, mixture="mon
     final_collisions : int, optional
         Collisions of the fixed-density measurement run (default 500 per particle).
     check : bool
-        Compare the forces with the rigidity matrix (dense SVD for M ≤ 4000).
+        Compare the forces with the rigidity matrix (dense SVD for M ≤ ``MD_DENSE_SVD_MAX``).
 
     Returns
     -------
