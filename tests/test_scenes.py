@@ -58,12 +58,14 @@ def _all_pair_zetas(p):
 # ------------------------------------------------------------------ every scene
 @pytest.mark.parametrize("name", list(scenes.SCENES))
 def test_registry_entry(name):
-    builder, verdict, order, desc = scenes.SCENES[name]
-    assert verdict in ("jammed", "not_jammed")
-    assert order in (1, 2)
-    assert isinstance(desc, str) and desc
-    assert builder.__doc__ and "Expected verdict" in builder.__doc__
-    assert f"``{verdict}`` at order {order}" in builder.__doc__
+    entry = scenes.SCENES[name]
+    assert isinstance(entry, scenes.Scene)
+    assert entry.verdict in ("jammed", "not_jammed")
+    assert entry.order in (1, 2)
+    assert isinstance(entry.description, str) and entry.description
+    assert entry.build.__doc__ and "Expected verdict" in entry.build.__doc__
+    assert f"``{entry.verdict}`` at order {entry.order}" in entry.build.__doc__
+    assert entry[1:] == (entry.verdict, entry.order, entry.description)  # still a tuple
 
 
 def test_unknown_scene_lists_names():

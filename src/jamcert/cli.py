@@ -11,7 +11,6 @@ import sys
 import traceback
 
 from .errors import InvalidPackingError, JamcertError
-
 from .opt.solve import LP_SOLVERS as SOLVERS
 
 
@@ -59,9 +58,8 @@ def _cmd_scenes(args):
 
     width = max(len(k) for k in SCENES)
     for name, entry in SCENES.items():
-        expected, order, desc = entry[1], entry[2], entry[3]
-        order = f", order {order}" if order else ""
-        print(f"{name:<{width}}  {expected}{order}: {desc}")
+        order = f", order {entry.order}" if entry.order else ""
+        print(f"{name:<{width}}  {entry.verdict}{order}: {entry.description}")
     return 0
 
 

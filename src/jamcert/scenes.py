@@ -6,8 +6,8 @@ boundary point of the mobile one *along the normal* there (closed form for ellip
 then a few Newton steps on the PW ζ itself along the normal to reach full precision).
 
 Each builder returns a :class:`~jamcert.packing.Packing` with an explicit contact list.
-The registry :data:`SCENES` maps a name to ``(builder, expected_verdict,
-expected_order, description)``; :func:`scene` builds one by name (the CLI uses both).
+The registry :data:`SCENES` maps a name to a :class:`Scene` ``(build, verdict, order,
+description)``; :func:`scene` builds one by name (the CLI uses both).
 
 Expected verdicts follow the sign convention of DESIGN.md ("Signs"): second-order
 jammed ⇔ H_V = Vᵀ H(f) V negative definite for some strict self-stress f.
@@ -16,6 +16,7 @@ jammed ⇔ H_V = Vᵀ H(f) V negative definite for some strict self-stress f.
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import NamedTuple
 
 import numpy as np
 from scipy.optimize import brentq
@@ -24,7 +25,7 @@ from .geometry.pw import pw_contact
 from .packing import Packing
 
 __all__ = [
-    "SCENES", "disk_among_three", "ellipse_among_four", "ellipsoid_among_six", "fig5",
+    "SCENES", "Scene", "disk_among_three", "ellipse_among_four", "ellipsoid_among_six", "fig5",
     "fig5_flexible", "fig5_point", "lattice_critical_ratio", "normal_feet",
     "rattler_in_cage", "rectangular_lattice", "scene", "sphere_among_four",
     "square_lattice_disks", "tangent_center", "three_contacts_nonconcurrent",
@@ -702,32 +703,53 @@ def ellipsoid_among_six(semiaxes=(2.0, 1.5, 1.0)):
 
 
 # --------------------------------------------------------------------------- registry
-#: name → (builder, expected_verdict, expected_order, description)
-SCENES: dict[str, tuple[Callable[..., Packing], str, int, str]] = {
-    "fig5": (fig5, "jammed", 2,
-             "Fig. 5: ellipse (alpha=2) among 3 fixed ellipses, concurrent normals, "
-             "2 flat + 1 tip contact"),
-    "fig5_flexible": (fig5_flexible, "not_jammed", 2,
-                      "Fig. 5 construction with 2 tip + 1 flat contact: rotation about I "
-                      "opens the contacts at second order"),
-    "three_contacts_nonconcurrent": (three_contacts_nonconcurrent, "not_jammed", 1,
-                                     "ellipse among 3 fixed ellipses, normals not concurrent"),
-    "disk_among_three": (disk_among_three, "jammed", 1, "Fig. 7: disk among 3 fixed disks"),
-    "rectangular_lattice": (rectangular_lattice, "jammed", 2,
-                            "Fig. 17 / App. A: 6x6 rectangular lattice of ellipses "
-                            "(alpha=2), boundary frozen, Z=4"),
-    "ellipse_among_four": (ellipse_among_four, "jammed", 2,
-                           "App. A: ellipse among 4 fixed ones, 2 flat + 2 curved contacts"),
-    "rattler_in_cage": (rattler_in_cage, "not_jammed", 1,
-                        "disk with no contact inside a ring of frozen disks"),
-    "square_lattice_disks": (square_lattice_disks, "not_jammed", 2,
-                             "periodic 4x4 square lattice of disks: rows slide"),
-    "triangular_lattice_disks": (triangular_lattice_disks, "jammed", 1,
-                                 "periodic 4x4 triangular lattice of disks"),
-    "sphere_among_four": (sphere_among_four, "jammed", 1,
-                          "3D: sphere among 4 fixed spheres at tetrahedron vertices"),
-    "ellipsoid_among_six": (ellipsoid_among_six, "jammed", 2,
-                            "3D: ellipsoid (2, 1.5, 1) among 6 fixed copies along its axes"),
+class Scene(NamedTuple):
+    """An entry of :data:`SCENES` (a tuple: ``entry[1]`` is still the verdict).
+
+    Attributes
+    ----------
+    build : callable
+        The builder; keyword arguments override its defaults.
+    verdict : {"jammed", "not_jammed"}
+        The expected verdict of :func:`jamcert.certify` with default settings.
+    order : int
+        The order (1 or 2) at which it is decided.
+    description : str
+        One line for ``jamcert scenes``.
+    """
+
+    build: Callable[..., Packing]
+    verdict: str
+    order: int
+    description: str
+
+
+#: name → Scene(build, verdict, order, description)
+SCENES: dict[str, Scene] = {
+    "fig5": Scene(fig5, "jammed", 2,
+                  "Fig. 5: ellipse (alpha=2) among 3 fixed ellipses, concurrent normals, "
+                  "2 flat + 1 tip contact"),
+    "fig5_flexible": Scene(fig5_flexible, "not_jammed", 2,
+                           "Fig. 5 construction with 2 tip + 1 flat contact: rotation about I "
+                           "opens the contacts at second order"),
+    "three_contacts_nonconcurrent": Scene(three_contacts_nonconcurrent, "not_jammed", 1,
+                                          "ellipse among 3 fixed ellipses, normals not concurrent"),
+    "disk_among_three": Scene(disk_among_three, "jammed", 1, "Fig. 7: disk among 3 fixed disks"),
+    "rectangular_lattice": Scene(rectangular_lattice, "jammed", 2,
+                                 "Fig. 17 / App. A: 6x6 rectangular lattice of ellipses "
+                                 "(alpha=2), boundary frozen, Z=4"),
+    "ellipse_among_four": Scene(ellipse_among_four, "jammed", 2,
+                                "App. A: ellipse among 4 fixed ones, 2 flat + 2 curved contacts"),
+    "rattler_in_cage": Scene(rattler_in_cage, "not_jammed", 1,
+                             "disk with no contact inside a ring of frozen disks"),
+    "square_lattice_disks": Scene(square_lattice_disks, "not_jammed", 2,
+                                  "periodic 4x4 square lattice of disks: rows slide"),
+    "triangular_lattice_disks": Scene(triangular_lattice_disks, "jammed", 1,
+                                      "periodic 4x4 triangular lattice of disks"),
+    "sphere_among_four": Scene(sphere_among_four, "jammed", 1,
+                               "3D: sphere among 4 fixed spheres at tetrahedron vertices"),
+    "ellipsoid_among_six": Scene(ellipsoid_among_six, "jammed", 2,
+                                 "3D: ellipsoid (2, 1.5, 1) among 6 fixed copies along its axes"),
 }
 
 
@@ -751,7 +773,7 @@ def scene(name: str, **kw) -> Packing:
         For an unknown name (the message lists the known ones).
     """
     try:
-        builder = SCENES[name][0]
+        builder = SCENES[name].build
     except KeyError:
         known = ", ".join(sorted(SCENES))
         raise KeyError(f"scene: unknown scene {name!r} (known: {known})") from None
