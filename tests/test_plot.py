@@ -119,7 +119,7 @@ def test_examples_run(tmp_path, script, expect):
     import subprocess
     import sys
 
-    pytest.importorskip("jamcert.certify")
+    pytest.importorskip("jamcert.pipeline.certify")
     out = tmp_path / "out.png"
     env = dict(os.environ)
     src = os.path.join(os.path.dirname(__file__), os.pardir, "src")
