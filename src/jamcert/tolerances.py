@@ -304,6 +304,24 @@ MD_SEPARATION_DOUBLING_GAP = 1e-3
 #: collide ~p times less often.
 COUNT_GAP_RATIO = 8.0
 
+#: The MD forces are compared with a dense SVD of A (``stats["correlation"]``,
+#: ``"sigma_min"``) only up to this many contacts (the dense SVD then takes seconds).
+MD_DENSE_SVD_MAX = 4000
+
+#: ``MDEngine.min_zeta`` checks the pairs whose bounding spheres come within this
+#: fraction of their radii sum; overlapping pairs have intersecting bounding spheres
+#: (margin 0), so this is only a margin for rounding.
+MD_OVERLAP_CHECK_MARGIN = 0.05
+
+#: ``equation_of_state`` predicts C = d (1 − rattlers/N) only when all semiaxes agree to
+#: this relative tolerance (spheres); the prediction is compared with the fit, never
+#: used for a verdict, so it need not be as strict as SHAPE_RTOL.
+EOS_SPHERE_RTOL = 1e-12
+
+#: ``equation_of_state`` only shrinks particles: φ_J (1 − ε) may exceed the state's φ
+#: by this relative slack, for the rounding of φ (volumes over a determinant, ~1e-15).
+EOS_PHI_SLACK = 1e-12
+
 # ──── Pictures ────────────────────────────────────────────────────────────────
 
 #: Motion components below this fraction of the largest one are not drawn.

@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..packing import n_rotations
-from ..tolerances import MD_CONTACT_TOL
+from ..tolerances import MD_CONTACT_TOL, MD_OVERLAP_CHECK_MARGIN
 from . import _kernels as K
 
 #: Default relative skin of the neighbourhoods (radius = bounding radius × (1 + skin)).
@@ -392,7 +392,7 @@ class MDEngine:
 
         p = Packing(self.dim, self.wrapped_centers(), self.a.copy(), self.orientations,
                     box=self.box, frozen=self.frozen)
-        i, j, img = candidate_pairs(p, margin=0.05)
+        i, j, img = candidate_pairs(p, margin=MD_OVERLAP_CHECK_MARGIN)
         keep = ~(self.frozen[i] & self.frozen[j])
         i, j, img = i[keep], j[keep], img[keep]
         if i.size == 0:

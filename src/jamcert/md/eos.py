@@ -19,6 +19,7 @@ import numbers
 import numpy as np
 
 from ..packing import Packing
+from ..tolerances import EOS_PHI_SLACK, EOS_SPHERE_RTOL
 from ._kernels import ST_EMPTY
 from .engine import MDEngine, particle_volumes
 from .generate import COLLISIONS_PER_CYCLE, reduced_pressure
@@ -227,7 +228,7 @@ def equation_of_state(state, eps, *, phi_j=None, p_state=None, collisions=200,
     else:
         rat = None
     n_rat = None if rat is None else int(rat.sum())
-    spheres = bool(np.all(np.abs(a - a[:, :1]) <= 1e-12 * a[:, :1]))
+    spheres = bool(np.all(np.abs(a - a[:, :1]) <= EOS_SPHERE_RTOL * a[:, :1]))
     c_expected = dim * (1.0 - n_rat / n_mob) if (n_rat is not None and spheres) else None
 
     phi_s = float(particle_volumes(dim, a).sum() / abs(np.linalg.det(box)))
@@ -245,7 +246,7 @@ def equation_of_state(state, eps, *, phi_j=None, p_state=None, collisions=200,
             raise _fail("phi_j", "must be in (0, 1)", phi_j)
         phi_j = float(phi_j)
         worst = float(eps_arr.min())
-        if phi_j * (1.0 - worst) > phi_s * (1.0 + 1e-12):
+        if phi_j * (1.0 - worst) > phi_s * (1.0 + EOS_PHI_SLACK):
             raise _fail("eps", f"must be >= {1.0 - phi_s / phi_j:.3g} with phi_j = "
                         f"{phi_j:.10g} > the state's packing fraction {phi_s:.10g} "
                         "(particles are only shrunk)", worst)

@@ -16,7 +16,7 @@ import numpy as np
 from ..geometry.contacts import canonical_pairs
 from ..geometry.pw import pw_derivatives
 from ..packing import n_rotations
-from ..tolerances import COUNT_GAP_RATIO
+from ..tolerances import COUNT_GAP_RATIO, MD_DENSE_SVD_MAX
 
 
 def aggregate_collisions(log_i, log_f, centers, box):
@@ -118,13 +118,9 @@ def self_stress_agreement(packing, forces):
     res = float(np.linalg.norm(Af) / np.linalg.norm(f))
     res_rel = float(np.linalg.norm(Af) / np.linalg.norm(abs(A) @ f))
     out = {"residual": res, "residual_rel": res_rel, "correlation": None, "sigma_min": None}
-    if A.shape[1] <= DENSE_SVD_MAX and A.shape[0] > 0:
+    if A.shape[1] <= MD_DENSE_SVD_MAX and A.shape[0] > 0:
         _, s, vt = np.linalg.svd(A.toarray(), full_matrices=True)
         u = vt[-1]
         out["correlation"] = float(abs(u @ f) / np.linalg.norm(f))
         out["sigma_min"] = float(s[-1]) if s.size == A.shape[1] else 0.0
     return out
-
-
-#: Largest number of contacts for which the dense SVD of A is computed (~seconds).
-DENSE_SVD_MAX = 4000
