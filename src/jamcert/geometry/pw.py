@@ -27,11 +27,15 @@ r_x = ∂r/∂x, Y_x = ∂Y/∂x and w_x = r_x − Y_x n:
     F_λx  = s' (2 r_xᵀ n − nᵀ Y_x n) − s (2 w_xᵀ G Y_λ n + nᵀ Y_xλ n)
     F_λλ  = −2 rᵀ G r − 2 s' nᵀ Y_λ n + 2 s nᵀ Y_λ G Y_λ n   (< 0).
 
-Every kernel here is pure: no exceptions, failures reported through a returned flag.
+Every kernel here is pure: no exceptions, failures reported through a returned flag;
+:func:`raise_for_flags` is the one Python helper, turning flags into exceptions for the
+wrappers (``geometry.contacts``, ``rigidity.assembly``).
 """
 
 import numba as nb
 import numpy as np
+
+from ..errors import InvalidPackingError
 
 #: Newton iterations after which λ is declared unconverged (flag FLAG_NO_CONVERGENCE).
 MAX_NEWTON = 100
@@ -44,7 +48,8 @@ _jit = nb.njit(cache=True, nogil=True)
 
 
 @_jit
-def _inv_sym(Y):
+def inv_sym(Y):
+    """Inverse of a symmetric 2×2 or 3×3 matrix by cofactors (symmetrised in 3D)."""
     d = Y.shape[0]
     G = np.empty((d, d))
     if d == 2:
@@ -89,7 +94,8 @@ def _quad(u, M, v):
 
 
 @_jit
-def _matvec(M, v):
+def matvec(M, v):
+    """M v for a small dense matrix (a fresh array)."""
     d = v.shape[0]
     out = np.zeros(d)
     for i in range(d):
@@ -99,27 +105,52 @@ def _matvec(M, v):
 
 
 @_jit
-def _f_and_derivs(lam, r, PA, PB):
-    """F(λ), F'(λ), F''(λ) at fixed geometry."""
+def f_lambda_derivatives(lam, rGr, nYn, nYGYn):
+    """F'(λ) and F''(λ) of the PW contact function from its three quadratic forms.
+
+    With s = λ(1 − λ), s' = 1 − 2λ, n = G r and Y_λ = P_B − P_A (module docstring;
+    F of Eq. 26 of Donev et al. 2007):
+
+        F'(λ)  = s' rᵀGr − s nᵀY_λn,
+        F''(λ) = −2 rᵀGr − 2 s' nᵀY_λn + 2 s nᵀY_λGY_λn.
+
+    The one float copy of the formula: :func:`pw_lambda`, :func:`pw_derivatives` and the
+    MD kernels' allocation-free iterations compute the forms their own way and call this.
+    (``verify.pw_interval`` keeps an interval copy: outward-rounded arithmetic.)
+
+    Parameters
+    ----------
+    lam : float
+    rGr, nYn, nYGYn : float
+        rᵀGr, nᵀY_λn and nᵀY_λGY_λn at λ.
+
+    Returns
+    -------
+    F1, F2 : float
+    """
+    s = lam * (1.0 - lam)
+    sp = 1.0 - 2.0 * lam
+    F1 = sp * rGr - s * nYn
+    F2 = -2.0 * rGr - 2.0 * sp * nYn + 2.0 * s * nYGYn
+    return F1, F2
+
+
+@_jit
+def _f_derivs(lam, r, PA, PB):
+    """F'(λ), F''(λ) at fixed geometry."""
     d = r.shape[0]
     Y = lam * PB + (1.0 - lam) * PA
-    G = _inv_sym(Y)
-    n = _matvec(G, r)
+    G = inv_sym(Y)
+    n = matvec(G, r)
     YL = PB - PA
     rGr = 0.0
     for i in range(d):
         rGr += r[i] * n[i]
-    m = _matvec(YL, n)
+    m = matvec(YL, n)
     nYn = 0.0
     for i in range(d):
         nYn += n[i] * m[i]
-    nYGYn = _quad(m, G, m)
-    s = lam * (1.0 - lam)
-    sp = 1.0 - 2.0 * lam
-    F = s * rGr - 1.0
-    F1 = sp * rGr - s * nYn
-    F2 = -2.0 * rGr - 2.0 * sp * nYn + 2.0 * s * nYGYn
-    return F, F1, F2
+    return f_lambda_derivatives(lam, rGr, nYn, _quad(m, G, m))
 
 
 @_jit
@@ -187,7 +218,7 @@ def pw_lambda(r, PA, PB, lam0):
     lo, hi = 0.0, 1.0
     lam = lam0
     for _ in range(MAX_NEWTON):
-        _, F1, F2 = _f_and_derivs(lam, r, PA, PB)
+        F1, F2 = _f_derivs(lam, r, PA, PB)
         lam, lo, hi, done = safeguarded_newton_step(lam, lo, hi, F1, F2)
         if done:
             return lam, FLAG_OK
@@ -220,8 +251,8 @@ def pw_contact(rA, PA, rB, PB, lam0):
     if flag == FLAG_COINCIDENT:
         return -1.0, lam, normal, rC, -np.inf, flag
     Y = lam * PB + (1.0 - lam) * PA
-    G = _inv_sym(Y)
-    n = _matvec(G, r)
+    G = inv_sym(Y)
+    n = matvec(G, r)
     rGr = 0.0
     nn = 0.0
     for i in range(d):
@@ -229,7 +260,7 @@ def pw_contact(rA, PA, rB, PB, lam0):
         nn += n[i] * n[i]
     zeta = lam * (1.0 - lam) * rGr - 1.0
     nrm = np.sqrt(nn)
-    pn = _matvec(PA, n)
+    pn = matvec(PA, n)
     rn = 0.0
     for i in range(d):
         normal[i] = n[i] / nrm
@@ -268,7 +299,7 @@ def _rot_terms(P, n, L):
     """
     nr = L.shape[0]
     d = n.shape[0]
-    p = _matvec(P, n)
+    p = matvec(P, n)
     a = np.zeros((nr, d))
     b = np.zeros((nr, d))
     for i in range(nr):
@@ -330,11 +361,11 @@ def pw_derivatives(rA, PA, rB, PB, lam0):
     if flag == FLAG_COINCIDENT:
         return -1.0, lam, grad, hess, flag
     Y = lam * PB + (1.0 - lam) * PA
-    G = _inv_sym(Y)
-    n = _matvec(G, r)
+    G = inv_sym(Y)
+    n = matvec(G, r)
     YL = PB - PA
-    m = _matvec(YL, n)  # Y_λ n
-    Gm = _matvec(G, m)  # G Y_λ n
+    m = matvec(YL, n)  # Y_λ n
+    Gm = matvec(G, m)  # G Y_λ n
     rGr = 0.0
     nYn = 0.0
     for i in range(d):
@@ -342,7 +373,7 @@ def pw_derivatives(rA, PA, rB, PB, lam0):
         nYn += n[i] * m[i]
     s = lam * (1.0 - lam)
     sp = 1.0 - 2.0 * lam
-    Fll = -2.0 * rGr - 2.0 * sp * nYn + 2.0 * s * _quad(m, G, m)
+    _, Fll = f_lambda_derivatives(lam, rGr, nYn, _quad(m, G, m))
     zeta = s * rGr - 1.0
 
     VA, QA = _rot_terms(PA, n, L)
@@ -442,3 +473,34 @@ def pw_derivatives_batch(rA, PA, rB, PB):
         hess[k] = h
         flag[k] = f
     return zeta, lam, grad, hess, flag
+
+
+def raise_for_flags(fn, flag, i, j, image):
+    """Turn the kernels' per-pair flags into an exception naming the first bad pair.
+
+    Parameters
+    ----------
+    fn : str
+        Name of the calling function (starts the message).
+    flag : (M,) int array
+        Flags of a batch kernel.
+    i, j : (M,) int arrays
+        Particle indices of the pairs.
+    image : (M, d) int array
+        Periodic image of particle j.
+
+    Raises
+    ------
+    InvalidPackingError
+        FLAG_COINCIDENT (coincident centres) or FLAG_NO_CONVERGENCE (λ not found).
+    """
+    bad = np.flatnonzero(flag == FLAG_COINCIDENT)
+    if bad.size:
+        k = bad[0]
+        raise InvalidPackingError(
+            f"{fn}: particles {i[k]} and {j[k]} (image {image[k].tolist()}) have coincident centres"
+        )
+    bad = np.flatnonzero(flag == FLAG_NO_CONVERGENCE)
+    if bad.size:
+        k = bad[0]
+        raise InvalidPackingError(f"{fn}: PW λ did not converge for pair ({i[k]}, {j[k]})")

@@ -33,8 +33,8 @@ import numba as nb
 import numpy as np
 
 from ..geometry.pw import MAX_NEWTON as _PW_MAX_NEWTON
-from ..geometry.pw import _inv_sym, pw_lambda, safeguarded_newton_step
-from ..geometry.pw import _matvec as _mv
+from ..geometry.pw import f_lambda_derivatives, inv_sym, pw_lambda, safeguarded_newton_step
+from ..geometry.pw import matvec as _mv
 from ..tolerances import MD_SEPARATION_DOUBLING_GAP
 
 _jit = nb.njit(cache=True)
@@ -424,7 +424,7 @@ def pair_eval(x, v, q, w, tloc, a, g, i, j, shift, t, lam0=-1.0):
     r = xj - xi
     lam, flag = pw_lambda(r, PA, PB, lam0)
     Y = lam * PB + (1.0 - lam) * PA
-    G = _inv_sym(Y)
+    G = inv_sym(Y)
     n = _mv(G, r)
     sl = lam * (1.0 - lam)
     zeta = sl * _dot(r, n) - 1.0
@@ -475,10 +475,7 @@ def _pw_lambda2(r0, r1, a00, a01, a11, b00, b01, b11, lam0):
         m1 = l01 * n0 + l11 * n1
         nYn = n0 * m0 + n1 * m1
         nYGYn = g00 * m0 * m0 + 2.0 * g01 * m0 * m1 + g11 * m1 * m1
-        sl = lam * (1.0 - lam)
-        sp = 1.0 - 2.0 * lam
-        F1 = sp * rGr - sl * nYn
-        F2 = -2.0 * rGr - 2.0 * sp * nYn + 2.0 * sl * nYGYn
+        F1, F2 = f_lambda_derivatives(lam, rGr, nYn, nYGYn)
         lam, lo, hi, done = safeguarded_newton_step(lam, lo, hi, F1, F2)
         if done:
             return lam, 0
@@ -572,10 +569,7 @@ def _pw_lambda3(r0, r1, r2, A, B, lam0):
         nYn = n0 * m0 + n1 * m1 + n2 * m2
         u0, u1, u2 = _mv3(G, m0, m1, m2)
         nYGYn = m0 * u0 + m1 * u1 + m2 * u2
-        sl = lam * (1.0 - lam)
-        sp = 1.0 - 2.0 * lam
-        F1 = sp * rGr - sl * nYn
-        F2 = -2.0 * rGr - 2.0 * sp * nYn + 2.0 * sl * nYGYn
+        F1, F2 = f_lambda_derivatives(lam, rGr, nYn, nYGYn)
         lam, lo, hi, done = safeguarded_newton_step(lam, lo, hi, F1, F2)
         if done:
             return lam, 0

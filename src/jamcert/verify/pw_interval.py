@@ -45,7 +45,7 @@ import numba as nb
 import numpy as np
 
 from ..geometry.pw import FLAG_OK, pw_lambda
-from ..geometry.pw import _inv_sym as _inv_sym_float
+from ..geometry.pw import inv_sym as float_inv_sym
 from ..packing import n_rotations
 from . import interval as _iv
 from .interval import add_down, add_up, mul_up
@@ -510,6 +510,8 @@ def _quad_centered(x, A):
 def _core(llo, lhi, r, PA, YL, Y, G, n, m, Gm, sc):
     """F', F'' and the shared quantities over λ ∈ [llo, lhi] (intervals).
 
+    The formula is :func:`jamcert.geometry.pw.f_lambda_derivatives` in outward-rounded
+    interval arithmetic (a float call cannot enclose it, hence this copy).
     ``YL`` ⊇ P_B − P_A; Y = P_A + λ Y_λ (λ occurs once: no dependency overestimate).
     sc rows: 0 s = λ(1−λ), 1 s' = 1 − 2λ, 2 (1 − λ), 3 rᵀGr, 4 nᵀY_λn, 5 nᵀY_λGY_λn,
     6 F', 7 F''.  Returns False when Y(λ) is not shown nonsingular.
@@ -525,7 +527,7 @@ def _core(llo, lhi, r, PA, YL, Y, G, n, m, Gm, sc):
     Gc = np.empty((d, d, 2))
     if not _inv_sym(Y, Gc):
         return False
-    Gt = _inv_sym_float(Ym)
+    Gt = float_inv_sym(Ym)
     _refined_inverse(Y, Gc, G, Gt)
     _refined_solve(Y, Gc, Gt, r, n)
     _matvec(YL, n, m)  # m = Y_λ n
