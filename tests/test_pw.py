@@ -15,6 +15,7 @@ pattern, STYLE.md):
 (e) coincident centres and needle-like shapes.
 """
 
+import re
 import zlib
 
 import numpy as np
@@ -22,6 +23,8 @@ import pytest
 from scipy.optimize import minimize_scalar
 from scipy.spatial.transform import Rotation
 
+from jamcert.errors import InvalidPackingError
+from jamcert.geometry.contacts import contact_network
 from jamcert.geometry.pw import (
     FLAG_COINCIDENT,
     FLAG_OK,
@@ -31,6 +34,8 @@ from jamcert.geometry.pw import (
     pw_derivatives_batch,
     pw_lambda,
 )
+from jamcert.packing import Packing
+from jamcert.rigidity.assembly import pair_derivatives
 
 EPS = np.finfo(float).eps
 
@@ -706,6 +711,23 @@ def test_coincident_centres_flagged(d):
     # underflows and the pair is reported coincident, which is harmless)
     z, lam, *_, flag = pw_contact(np.zeros(d), PA[0], np.full(d, 1e-100), PB[0], -1.0)
     assert flag == FLAG_OK and z < 0
+
+
+@pytest.mark.parametrize("d", [2, 3])
+def test_pair_derivatives_raises_on_coincident_centres(d):
+    """The wrapper turns the kernel's FLAG_COINCIDENT into an error naming the pair."""
+    centers = np.zeros((3, d))
+    centers[1, 0], centers[2, 0] = 2.0, 10.0
+    ori = [0.0, 0.0, 0.0] if d == 2 else [[1.0, 0, 0, 0]] * 3
+    p = Packing(dim=d, centers=centers, semiaxes=[[1.0] * d] * 3, orientations=ori)
+    net = contact_network(p)
+    assert net.m == 1
+    assert pair_derivatives(p, net)[0].shape == (1,)
+    moved = centers.copy()
+    moved[1] = moved[0]
+    msg = f"pair_derivatives: particles 0 and 1 (image {[0] * d}) have coincident centres"
+    with pytest.raises(InvalidPackingError, match=re.escape(msg)):
+        pair_derivatives(p.replace(centers=moved), net)
 
 
 @pytest.mark.parametrize("d", [2, 3])

@@ -21,7 +21,7 @@ from scipy.spatial import cKDTree
 
 from ..errors import InvalidPackingError, OverlapError
 from ..tolerances import DEFAULT_CONTACT_TOL, NEAR_MARGIN
-from .pw import FLAG_COINCIDENT, FLAG_NO_CONVERGENCE, pw_contact_batch
+from .pw import pw_contact_batch, raise_for_flags
 
 
 @dataclass(frozen=True, eq=False)
@@ -236,18 +236,7 @@ def contact_network(packing, *, tol=DEFAULT_CONTACT_TOL, gap_tol=None, n_near=10
     d = packing.dim
     ci, cj, cn = candidate_pairs(packing)
     zeta, lam, normal, point, gap, flag = pair_geometry(packing, ci, cj, cn)
-    bad = np.flatnonzero(flag == FLAG_COINCIDENT)
-    if bad.size:
-        k = bad[0]
-        raise InvalidPackingError(
-            f"contact_network: particles {ci[k]} and {cj[k]} (image {cn[k].tolist()}) have "
-            "coincident centres"
-        )
-    if np.any(flag == FLAG_NO_CONVERGENCE):
-        k = np.flatnonzero(flag == FLAG_NO_CONVERGENCE)[0]
-        raise InvalidPackingError(
-            f"contact_network: PW λ did not converge for pair ({ci[k]}, {cj[k]})"
-        )
+    raise_for_flags("contact_network", flag, ci, cj, cn)
     both_frozen = packing.frozen[ci] & packing.frozen[cj]
     if check_overlaps:
         ov = np.flatnonzero((zeta < -tol) & ~both_frozen)

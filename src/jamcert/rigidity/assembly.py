@@ -14,7 +14,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..geometry.contacts import ContactNetwork
-from ..geometry.pw import pw_derivatives_batch
+from ..geometry.pw import pw_derivatives_batch, raise_for_flags
 from ..packing import DOFModel, Packing, dof_model
 
 
@@ -114,7 +114,20 @@ def _assemble_blocks(blocks, index, n):
 
 
 def pair_derivatives(packing: Packing, net: ContactNetwork):
-    """ζ, gradient and Hessian of every contact in local coordinates [r_i, φ_i, r_j, φ_j]."""
+    """ζ, gradient and Hessian of every contact in local coordinates [r_i, φ_i, r_j, φ_j].
+
+    Returns
+    -------
+    zeta : (M,) float array
+    grad : (M, 2 n_l) float array
+    hess : (M, 2 n_l, 2 n_l) float array
+
+    Raises
+    ------
+    InvalidPackingError
+        When a contact has coincident centres or its PW λ did not converge (the
+        message names the pair).
+    """
     P = packing.shape_matrices_inv()
     rA = packing.centers[net.i]
     rB = packing.centers[net.j] + (net.image @ packing.box if packing.periodic else 0.0)
@@ -122,6 +135,7 @@ def pair_derivatives(packing: Packing, net: ContactNetwork):
         np.ascontiguousarray(rA, dtype=float), np.ascontiguousarray(P[net.i]),
         np.ascontiguousarray(rB, dtype=float), np.ascontiguousarray(P[net.j]),
     )
+    raise_for_flags("pair_derivatives", flag, net.i, net.j, net.image)
     return zeta, grad, hess
 
 
