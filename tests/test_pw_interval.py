@@ -33,11 +33,11 @@ from jamcert.verify.geometry_enclosure import (
     interval_inputs,
 )
 from jamcert.verify.pw_interval import (
-    _PIO2_1,
-    _PIO2_2,
-    _PIO2_3HI,
-    _PIO2_3LO,
     IV_OK,
+    PIO2_1,
+    PIO2_2,
+    PIO2_3HI,
+    PIO2_3LO,
     iv_cos_sin,
     iv_pair_derivatives,
 )
@@ -232,9 +232,9 @@ def local_enclosure(packing, i=0, j=1):
 def test_pi_over_two_split():
     """π/2 ∈ c₁ + c₂ + [c₃lo, c₃hi], and c₁, c₂ have ≤ 33 significant bits (exact k·c)."""
     with mp.workdps(100):
-        rest = mp.pi / 2 - mp.mpf(_PIO2_1) - mp.mpf(_PIO2_2)
-        assert mp.mpf(_PIO2_3LO) <= rest <= mp.mpf(_PIO2_3HI)
-    for c in (_PIO2_1, _PIO2_2):
+        rest = mp.pi / 2 - mp.mpf(PIO2_1) - mp.mpf(PIO2_2)
+        assert mp.mpf(PIO2_3LO) <= rest <= mp.mpf(PIO2_3HI)
+    for c in (PIO2_1, PIO2_2):
         m, _ = np.frexp(c)
         assert float(m * 2.0**33) == np.floor(m * 2.0**33)
 

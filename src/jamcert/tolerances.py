@@ -197,6 +197,37 @@ BISECTION_RTOL = 1e-3
 #: a mismatch means the DOF model changed and the enclosure would describe other bases).
 BASIS_MATCH_TOL = 1e-12
 
+#: Default cap on factorisations in the bisection on shifts (certified_lower_bound):
+#: 30 halvings leave 2^-30 of the bracket, far below BISECTION_RTOL.
+BISECTION_MAX_ITER = 30
+
+#: The bisection switches from geometric to arithmetic midpoints once hi/lo is below
+#: this ratio: geometric steps find the binade of lambda_min in ~log2(52) trials even
+#: when it is 1e-15 of the diagonal, arithmetic steps then refine the mantissa.
+BISECTION_GEOMETRIC_RATIO = 4.0
+
+#: Relative floor of the geometric search when the lower end is 0: 2^-52 of the upper
+#: end, below which no shift is distinguishable from 0 in the diagonal.
+BISECTION_GEOMETRIC_FLOOR = 2.0**-52
+
+#: Bisection iterations per k inside choose_k: 2^-12 of the bracket is enough to rank
+#: the k's (the chosen k is re-certified with BISECTION_MAX_ITER).
+CHOOSE_K_MAX_ITER = 12
+
+#: Largest |θ| (radians) that the rigorous cos/sin accepts: the Cody–Waite reduction by
+#: fdlibm's 33-bit splits of π/2 is exact for |k| < 2^20, i.e. |θ| < 2^20·π/2 ≈ 1.6e6.
+IV_COS_SIN_MAX_ARG = 1e6
+
+#: Interval Newton on F'(λ) = 0 tries the boxes λ₀ ± δ with δ = IV_NEWTON_RADIUS0 ·
+#: IV_NEWTON_RADIUS_GROWTH^t, t < IV_NEWTON_TRIES (capped at half the distance to 0 or
+#: 1): 1e-10 is far above the float λ₀'s error (~1e-15 after the safeguarded Newton,
+#: more for needles) yet keeps F'' tight over the box; the tries reach δ = 1e-1.
+IV_NEWTON_RADIUS0 = 1e-10
+
+IV_NEWTON_RADIUS_GROWTH = 1000.0
+
+IV_NEWTON_TRIES = 4
+
 # ──── Snap ────────────────────────────────────────────────────────────────────
 
 #: Converged when every contact has |ζ| ≤ tol and ‖A f‖ ≤ tol · ‖|A| |f|‖.

@@ -47,10 +47,15 @@ import numpy as np
 from ..geometry.pw import FLAG_OK, pw_lambda
 from ..geometry.pw import inv_sym as float_inv_sym
 from ..packing import n_rotations
+from ..tolerances import IV_COS_SIN_MAX_ARG, IV_NEWTON_RADIUS0, IV_NEWTON_RADIUS_GROWTH, IV_NEWTON_TRIES
 from . import interval as _iv
 from .interval import add_down, add_up, mul_up
 
 _jit = nb.njit(cache=True, nogil=True)
+
+# packing.n_rotations is plain Python; the kernels below call this compiled copy of it
+# (a plain-Python call inside @njit fails to type).
+_n_rotations = _jit(n_rotations)
 
 
 # Plain (non-inline) wrappers of the interval kernels: numba's inliner rejects calls with
@@ -86,13 +91,13 @@ IV_NEWTON = 2  # interval Newton could not prove the enclosure of λ*
 IV_SINGULAR = 3  # an interval Y(λ) or F'' could not be shown nonsingular / negative
 IV_NAN = 4  # a NaN or infinity appeared in the output
 
-# π/2 = _PIO2_1 + _PIO2_2 + t3 with t3 ∈ [_PIO2_3LO, _PIO2_3HI] (fdlibm's 33-bit splits:
-# k·_PIO2_1 and k·_PIO2_2 are exact for |k| < 2^20; the tail bounds were computed with
+# π/2 = PIO2_1 + PIO2_2 + t3 with t3 ∈ [PIO2_3LO, PIO2_3HI] (fdlibm's 33-bit splits:
+# k·PIO2_1 and k·PIO2_2 are exact for |k| < 2^20; the tail bounds were computed with
 # mpmath at 80 digits and are re-checked in tests/test_pw_interval.py).
-_PIO2_1 = float.fromhex("0x1.921fb54400000p+0")
-_PIO2_2 = float.fromhex("0x1.0b4611a600000p-34")
-_PIO2_3LO = float.fromhex("0x1.3198a2e037073p-69")
-_PIO2_3HI = float.fromhex("0x1.3198a2e037074p-69")
+PIO2_1 = float.fromhex("0x1.921fb54400000p+0")
+PIO2_2 = float.fromhex("0x1.0b4611a600000p-34")
+PIO2_3LO = float.fromhex("0x1.3198a2e037073p-69")
+PIO2_3HI = float.fromhex("0x1.3198a2e037074p-69")
 
 #: Taylor terms of sin/cos on |t| ≤ π/4: remainders t²¹/21! and t²⁰/20! are < 1e-20.
 N_TAYLOR = 10
@@ -151,7 +156,7 @@ def _pow_up(x, k):
 
 @_jit
 def iv_cos_sin(theta):
-    """Rigorous enclosures of cos θ and sin θ for a float θ (|θ| < 2^20 · π/2).
+    """Rigorous enclosures of cos θ and sin θ for a float θ (|θ| < IV_COS_SIN_MAX_ARG = 1e6).
 
     Cody–Waite reduction t = θ − k π/2 in interval arithmetic (π/2 = c₁ + c₂ + [c₃]),
     then Taylor polynomials of degree 2·N_TAYLOR − 1 with the Lagrange remainder bound
@@ -162,12 +167,12 @@ def iv_cos_sin(theta):
     clo, chi, slo, shi : float
         NaN when |θ| is out of range.
     """
-    if not (abs(theta) < 1.0e6):
+    if not (abs(theta) < IV_COS_SIN_MAX_ARG):
         return np.nan, np.nan, np.nan, np.nan
     k = np.floor(theta / 1.5707963267948966 + 0.5)
-    tlo, thi = isub(theta, theta, *imul(k, k, _PIO2_1, _PIO2_1))
-    tlo, thi = isub(tlo, thi, *imul(k, k, _PIO2_2, _PIO2_2))
-    tlo, thi = isub(tlo, thi, *imul(k, k, _PIO2_3LO, _PIO2_3HI))
+    tlo, thi = isub(theta, theta, *imul(k, k, PIO2_1, PIO2_1))
+    tlo, thi = isub(tlo, thi, *imul(k, k, PIO2_2, PIO2_2))
+    tlo, thi = isub(tlo, thi, *imul(k, k, PIO2_3LO, PIO2_3HI))
     xlo, xhi = isqr(tlo, thi)
     tm = max(abs(tlo), abs(thi))
     # sin t = t − t x Σ_{j≥1} (−1)^{j−1} x^{j−1}/(2j+1)! + R_s,  |R_s| ≤ |t|^{2n+1}/(2n+1)!
@@ -602,12 +607,12 @@ def iv_lambda(r, PA, PB, lam0):
         return np.nan, np.nan, IV_NEWTON
     f1lo, f1hi = sc[6, 0], sc[6, 1]
     dmax = 0.5 * min(lam0, 1.0 - lam0)
-    delta = 1.0e-10
-    for _ in range(4):
+    delta = IV_NEWTON_RADIUS0
+    for _ in range(IV_NEWTON_TRIES):
         dl = min(delta, dmax)
         Llo = add_down(lam0, -dl)
         Lhi = add_up(lam0, dl)
-        delta *= 1000.0
+        delta *= IV_NEWTON_RADIUS_GROWTH
         if not (Llo > 0.0 and Lhi < 1.0):
             continue
         if not _core(Llo, Lhi, r, PA, YL, Y, G, n, m, Gm, sc):
@@ -653,7 +658,7 @@ def iv_pair_derivatives(r, PA, PB, lam0, grad, hess):
     flag : int
     """
     d = r.shape[0]
-    nr = n_rotations(d)
+    nr = _n_rotations(d)
     nl = d + nr
     nv = 2 * nl
     llo, lhi, flag = iv_lambda(r, PA, PB, lam0)
