@@ -8,7 +8,7 @@ import pytest
 import scipy.sparse as sp
 
 from jamcert.verify import Proof, certified_lower_bound, prove_positive_definite
-from jamcert.verify.proof import _prepare, _RumpSparse
+from jamcert.verify.proof import RumpSparse, prepare_interval_matrix
 from jamcert.verify.rump import (
     ETA,
     UNIT_ROUNDOFF,
@@ -66,7 +66,7 @@ def test_cholmod_factor_reuse_regression():
     A = X @ X.T / 30 + 0.1 * np.eye(30)
     A = 0.5 * (A + A.T)
     lam = np.linalg.eigvalsh(A)[0]
-    eng = _RumpSparse(*_prepare(sp.csc_matrix(A), None, "t", True)[:3])
+    eng = RumpSparse(*prepare_interval_matrix(sp.csc_matrix(A), None, "t", True)[:3])
     assert eng.run(0.5 * lam)[0]
     assert not eng.run(lam + 0.5)[0]
     assert not eng.run(2 * lam)[0]

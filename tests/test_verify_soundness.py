@@ -17,7 +17,7 @@ from hypothesis import strategies as st
 from jamcert.verify import certified_lower_bound, prove_positive_definite
 from jamcert.verify.cholesky import dense_interval_cholesky
 from jamcert.verify.interval import midrad_to_lohi
-from jamcert.verify.proof import _ICSparse, _prepare
+from jamcert.verify.proof import IntervalCholeskySparse, RumpDense, RumpSparse, prepare_interval_matrix
 
 DET = settings(derandomize=True, max_examples=40, deadline=None)
 METHODS = ("rump", "interval_cholesky")
@@ -195,8 +195,8 @@ def test_sparse_interval_cholesky_pivots_contain_exact_pivots():
     rng = np.random.default_rng(5)
     n = 25
     L = graph_laplacian(n, rng, p=0.15) + 0.5 * np.eye(n)
-    mid, rad, n, _ = _prepare(sp.csc_matrix(L), None, "t", True)
-    eng = _ICSparse(mid, rad, n)
+    mid, rad, n, _ = prepare_interval_matrix(sp.csc_matrix(L), None, "t", True)
+    eng = IntervalCholeskySparse(mid, rad, n)
     status, idx, dlo, dhi = eng.run(0.0)
     assert status == 0
     P = eng.perm
@@ -244,8 +244,6 @@ def _fooling_matrices():
 
 def test_rigorous_methods_are_not_fooled_where_float_cholesky_is():
     """Float Cholesky 'succeeds' on these indefinite matrices; the proofs must not."""
-    from jamcert.verify.proof import _RumpDense, _RumpSparse
-
     mats = _fooling_matrices()
     assert len(mats) >= 3, "test has no teeth: no fooling matrix found"
     for A in mats:
@@ -255,8 +253,8 @@ def test_rigorous_methods_are_not_fooled_where_float_cholesky_is():
         # Rump's a-posteriori bound at a tiny shift: the factorisation succeeds, the
         # certified sigma must still be negative (the error term is subtracted).
         for eng in (
-            _RumpDense(A, np.zeros((n, n)), n),
-            _RumpSparse(*_prepare(sp.csc_matrix(A), None, "t", True)[:3]),
+            RumpDense(A, np.zeros((n, n)), n),
+            RumpSparse(*prepare_interval_matrix(sp.csc_matrix(A), None, "t", True)[:3]),
         ):
             ok, sigma = eng.run(2.0**-70)
             if ok:

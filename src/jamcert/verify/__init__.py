@@ -1,10 +1,18 @@
-"""Rigorous positive-definiteness proofs for jamcert (issue #4).
+"""The proof wing: rigorous statements about the matrices of the second-order test.
 
-Interval arithmetic in numba (outward rounding without changing the rounding mode),
-Alefeld-Mayer interval Cholesky (dense and sparse), Rump's shifted floating-point
-Cholesky test, certified lower bounds on lambda_min, and the enclosure of
-H_k = k A A^T - H(f) used by the second-order jamming test of Donev et al. (2007).
-See docs/verify.md.
+Holds interval arithmetic in numba (outward rounding without changing the rounding mode,
+:mod:`~jamcert.verify.interval`), Alefeld–Mayer interval Cholesky, dense and sparse
+(:mod:`~jamcert.verify.cholesky`), Rump's shifted floating-point Cholesky test
+(:mod:`~jamcert.verify.rump`), positive-definiteness proofs and certified lower bounds on
+λ_min of interval matrices (:mod:`~jamcert.verify.proof`), the enclosure of
+H_k = k A Aᵀ − H(f) and the choice of k of the second-order jamming test of Donev et
+al. (2007), Sections VI.B and VIII.B (:mod:`~jamcert.verify.matrix_enclosure`), and
+rigorous enclosures of the PW derivatives from the stored geometry
+(:mod:`~jamcert.verify.pw_interval`, :mod:`~jamcert.verify.geometry_enclosure`).
+This module is the package's public API.  See docs/verify.md and docs/verify_geometry.md.
+
+May import: packing, geometry, rigidity, errors, tolerances (never opt, pipeline, snap,
+md or above).
 """
 
 from .interval import (

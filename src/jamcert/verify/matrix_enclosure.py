@@ -18,9 +18,9 @@ import numba
 import numpy as np
 import scipy.sparse as sp
 
-from ..tolerances import DEFAULT_K_GRID, PAPER_K
+from ..tolerances import BISECTION_RTOL, CHOOSE_K_MAX_ITER, DEFAULT_K_GRID, PAPER_K
 from .interval import iadd, imul, isub, lohi_to_midrad, midrad_to_lohi
-from .proof import BISECTION_RTOL, Proof, certified_lower_bound, prove_positive_definite
+from .proof import Proof, certified_lower_bound, prove_positive_definite
 
 __all__ = [
     "enclose_stress_matrix",
@@ -32,11 +32,6 @@ __all__ = [
     "PAPER_K",
     "reference_stiffness",
 ]
-
-# Bisection iterations per k inside choose_k: 2^-12 of the bracket is enough to
-# rank the k's (the final k is re-certified with the full default).
-CHOOSE_K_MAX_ITER = 12
-
 
 @numba.njit(cache=True)
 def _find(ptr, idx, col, row):

@@ -1,10 +1,16 @@
-"""Public API of jamcert.verify: rigorous positive-definiteness proofs.
+"""Rigorous positive-definiteness proofs of interval matrices (re-exported by
+:mod:`jamcert.verify`).
 
 The claim "jammed at second order" rests on H_k = k A A^T - H(f) being positive
 definite (Donev et al. 2007, Sections VI.B and VIII.B, where k = 10^6 was used and
 the proof was Rump's test [36]).  The functions here prove positive definiteness of
 *every* symmetric matrix in an interval matrix [H_mid - H_rad, H_mid + H_rad] and
 give certified lower bounds on its smallest eigenvalue.
+
+Layers: :func:`prepare_interval_matrix` checks and lays out [H_mid ± H_rad]; one
+*engine* per method and storage factors it at a given shift (:class:`RumpDense`,
+:class:`RumpSparse`, :class:`IntervalCholeskyDense`, :class:`IntervalCholeskySparse`);
+:func:`prove_positive_definite` and :func:`certified_lower_bound` drive the engines.
 """
 
 from __future__ import annotations
@@ -16,7 +22,14 @@ import numpy as np
 import scipy.linalg.lapack as lapack
 import scipy.sparse as sp
 
-from ..tolerances import BISECTION_RTOL, RUMP_RETRY_MARGIN, RUMP_SHIFT_FACTOR
+from ..tolerances import (
+    BISECTION_GEOMETRIC_FLOOR,
+    BISECTION_GEOMETRIC_RATIO,
+    BISECTION_MAX_ITER,
+    BISECTION_RTOL,
+    RUMP_RETRY_MARGIN,
+    RUMP_SHIFT_FACTOR,
+)
 from .cholesky import (
     STATUS_NONFINITE,
     STATUS_PROVED,
@@ -33,12 +46,19 @@ from .rump import (
     shifted_diagonal,
 )
 
-__all__ = ["Proof", "prove_positive_definite", "certified_lower_bound"]
+__all__ = [
+    "Proof",
+    "prove_positive_definite",
+    "certified_lower_bound",
+    "prepare_interval_matrix",
+    "RumpDense",
+    "RumpSparse",
+    "IntervalCholeskyDense",
+    "IntervalCholeskySparse",
+]
 
 METHODS = ("rump", "interval_cholesky", "both")
 ORDERINGS = ("amd", "rcm", "natural")
-# Default cap on factorisations in the bisection (2^-30 of the bracket).
-BISECTION_MAX_ITER = 30
 
 
 @dataclass(frozen=True)
@@ -143,7 +163,33 @@ def _on_pattern(pat, M):
     return sp.csc_matrix((data, pat.indices.copy(), pat.indptr.copy()), shape=pat.shape)
 
 
-def _prepare(H_mid, H_rad, fn, sparse):
+def prepare_interval_matrix(H_mid, H_rad, fn, sparse):
+    """Check [H_mid ± H_rad] and lay it out for the engines.
+
+    Parameters
+    ----------
+    H_mid : (n, n) float array or scipy sparse matrix
+        Exactly symmetric, finite midpoint.
+    H_rad : (n, n) nonnegative float array or sparse matrix, or None
+        Entrywise radius (exactly symmetric); None for a point matrix.
+    fn : str
+        Name of the public function, for the error messages.
+    sparse : bool or None
+        Storage of the result; None follows the type of ``H_mid``.
+
+    Returns
+    -------
+    mid, rad : (n, n) float arrays, or CSC matrices on one common pattern that holds the
+        patterns of both and the full diagonal (values unchanged, explicit zeros kept)
+    n : int
+    use_sparse : bool
+
+    Raises
+    ------
+    ValueError
+        Non-square, non-finite or non-symmetric input, a negative radius, or shapes
+        that differ.
+    """
     mid, mid_sparse = _canonical(H_mid, "H_mid", fn)
     n = mid.shape[0]
     if H_rad is None:
@@ -170,9 +216,7 @@ def _prepare(H_mid, H_rad, fn, sparse):
 
 
 def _rad_norm(rad, n):
-    if sp.issparse(rad):
-        r = sp.csc_matrix(rad)
-        return abs_row_sum_max(r.indptr.astype(np.int64), r.indices.astype(np.int64), r.data, n)
+    """‖rad‖_∞ rounded up (rad dense or sparse)."""
     r = sp.csc_matrix(rad)
     return abs_row_sum_max(r.indptr.astype(np.int64), r.indices.astype(np.int64), r.data, n)
 
@@ -182,7 +226,25 @@ def _rad_norm(rad, n):
 # ---------------------------------------------------------------------------
 
 
-class _RumpDense:
+class RumpDense:
+    """Rump's test on a dense interval matrix: LAPACK Cholesky of mid − c I.
+
+    Parameters
+    ----------
+    mid, rad, n
+        As returned by :func:`prepare_interval_matrix` (dense).
+
+    Methods
+    -------
+    apriori_shift()
+        The a-priori bound on the Cholesky error plus ‖rad‖_∞: the shift c to try first
+        (before :data:`~jamcert.tolerances.RUMP_SHIFT_FACTOR`).
+    run(c) -> (ok, sigma)
+        Factor mid − c I; ``ok`` when the factorisation completed, and then ``sigma`` is
+        the certified lower bound on λ_min of every member (:func:`rump.certified_sigma`;
+        positive means proved).
+    """
+
     def __init__(self, mid, rad, n):
         self.mid = np.asfortranarray(mid)
         self.diag = np.ascontiguousarray(np.diag(mid))
@@ -215,7 +277,14 @@ class _RumpDense:
         return True, certified_sigma(c, err, derr, self.rad_norm)
 
 
-class _RumpSparse:
+class RumpSparse:
+    """Rump's test on a sparse interval matrix: CHOLMOD (LLᵀ, cvxopt's AMD order).
+
+    Same interface as :class:`RumpDense` (``mid``, ``rad``: CSC matrices from
+    :func:`prepare_interval_matrix`); the error bound uses the actual row counts of
+    each factor, the a-priori shift those predicted by our symbolic analysis.
+    """
+
     def __init__(self, mid, rad, n):
         import cvxopt
         import cvxopt.amd
@@ -230,7 +299,7 @@ class _RumpSparse:
         low = _on_pattern(sp.tril(ones, format="csc"), sp.tril(mid, format="csc"))
         self.low = low
         self.diag = np.ascontiguousarray(mid.diagonal())
-        # positions of the diagonal inside low.data (present: _prepare added it)
+        # positions of the diagonal inside low.data (present: prepare_interval_matrix added it)
         is_diag = low.indices == np.repeat(np.arange(n), np.diff(low.indptr))
         self.diag_pos = np.flatnonzero(is_diag)
         if self.diag_pos.size != n:
@@ -316,7 +385,22 @@ class _RumpSparse:
 # ---------------------------------------------------------------------------
 
 
-class _ICDense:
+class IntervalCholeskyDense:
+    """Alefeld–Mayer interval Cholesky of a dense interval matrix.
+
+    Parameters
+    ----------
+    mid, rad, n
+        As returned by :func:`prepare_interval_matrix` (dense).
+
+    Methods
+    -------
+    run(sigma) -> (status, idx, dlo, dhi)
+        Factor [mid ± rad] − sigma I: ``status`` is ``cholesky.STATUS_PROVED`` when every
+        pivot enclosure [dlo, dhi] is positive; otherwise ``idx`` is the first failed
+        pivot.
+    """
+
     def __init__(self, mid, rad, n):
         self.n = n
         lo = np.empty(n * n)
@@ -364,7 +448,14 @@ def _ordering(mid, n, ordering):
     return np.array(cvxopt.amd.order(M), dtype=np.int64).ravel()
 
 
-class _ICSparse:
+class IntervalCholeskySparse:
+    """Alefeld–Mayer interval Cholesky of a sparse interval matrix along an ordering.
+
+    Same interface as :class:`IntervalCholeskyDense` (``mid``, ``rad``: CSC matrices
+    from :func:`prepare_interval_matrix`); pivots are in the order ``perm``
+    (``ordering``: ``"amd"``, ``"rcm"`` or ``"natural"``).
+    """
+
     def __init__(self, mid, rad, n, ordering="amd"):
         t0 = time.perf_counter()
         self.n = n
@@ -473,7 +564,7 @@ def prove_positive_definite(
     _check_method(method, fn)
     _check_ordering(ordering, fn)
     t0 = time.perf_counter()
-    mid, rad, n, use_sparse = _prepare(H_mid, H_rad, fn, sparse)
+    mid, rad, n, use_sparse = prepare_interval_matrix(H_mid, H_rad, fn, sparse)
     if method == "both":
         parts = tuple(
             _prove_one(m, mid, rad, n, use_sparse, margin, rtol, max_iter, None, ordering)
@@ -526,23 +617,14 @@ def certified_lower_bound(
     if not (rtol > 0):
         raise ValueError(f"{fn}: rtol must be > 0, got {rtol!r}")
     t0 = time.perf_counter()
-    mid, rad, n, use_sparse = _prepare(H_mid, H_rad, fn, sparse)
+    mid, rad, n, use_sparse = prepare_interval_matrix(H_mid, H_rad, fn, sparse)
     return _prove_one(method, mid, rad, n, use_sparse, True, rtol, max_iter, t0, ordering)
-
-
-# Bisection switches from geometric to arithmetic midpoints once hi/lo is below this
-# ratio: geometric steps find the binade of lambda_min in ~log2(52) trials even when
-# it is 1e-15 of the diagonal, arithmetic steps then refine the mantissa.
-GEOMETRIC_RATIO = 4.0
-# Relative floor for the geometric search when the lower end is 0: 2^-52 of the
-# upper end, below which no shift is distinguishable from 0 in the diagonal.
-GEOMETRIC_FLOOR = 2.0**-52
 
 
 def _next_trial(lo, hi):
     """Next shift to try in a bracket [lo, hi] with 0 <= lo < hi."""
-    base = lo if lo > 0 else hi * GEOMETRIC_FLOOR
-    if base > 0 and hi > GEOMETRIC_RATIO * base:  # base may underflow to 0
+    base = lo if lo > 0 else hi * BISECTION_GEOMETRIC_FLOOR
+    if base > 0 and hi > BISECTION_GEOMETRIC_RATIO * base:  # base may underflow to 0
         return float(np.sqrt(base) * np.sqrt(hi))
     return 0.5 * (lo + hi)
 
@@ -560,7 +642,7 @@ def _prove_one(method, mid, rad, n, use_sparse, margin, rtol, max_iter, t0=None,
         return Proof(True, method, None, None, None, None, 0, {}, "empty matrix")
     upper = _diag_upper(mid, rad)
     if method == "rump":
-        eng = (_RumpSparse if use_sparse else _RumpDense)(mid, rad, n)
+        eng = (RumpSparse if use_sparse else RumpDense)(mid, rad, n)
         c0 = RUMP_SHIFT_FACTOR * eng.apriori_shift()
         if not np.isfinite(c0):
             c0 = np.inf
@@ -623,7 +705,7 @@ def _prove_one(method, mid, rad, n, use_sparse, margin, rtol, max_iter, t0=None,
             factorizations=nfact,
         )
 
-    eng = _ICSparse(mid, rad, n, ordering) if use_sparse else _ICDense(mid, rad, n)
+    eng = IntervalCholeskySparse(mid, rad, n, ordering) if use_sparse else IntervalCholeskyDense(mid, rad, n)
     status, idx, dlo, dhi = eng.run(0.0)
     width = _pivot_width(dlo, dhi, idx if status != STATUS_PROVED else -1)
     nfact = 1
