@@ -340,19 +340,19 @@ def fd_derivatives(base, steps):
     stencil (for i = j it degenerates to the 3-point one with step 2h).
     """
     nv = steps.shape[0]
-    I = np.eye(nv)
+    eye = np.eye(nv)
 
     def grad_h(scale):
         H = steps * scale
-        pts = np.concatenate([I * H[:, None], -I * H[:, None]])
+        pts = np.concatenate([eye * H[:, None], -eye * H[:, None]])
         z = chart_zeta(base, pts)
         return (z[:nv] - z[nv:]) / (2 * H)
 
     def hess_h(scale):
         H = steps * scale
         ii, jj = np.triu_indices(nv)
-        ei = I[ii] * H[ii][:, None]
-        ej = I[jj] * H[jj][:, None]
+        ei = eye[ii] * H[ii][:, None]
+        ej = eye[jj] * H[jj][:, None]
         pts = np.concatenate([ei + ej, ei - ej, -ei + ej, -ei - ej])
         z = chart_zeta(base, pts).reshape(4, -1)
         vals = (z[0] - z[1] - z[2] + z[3]) / (4 * H[ii] * H[jj])

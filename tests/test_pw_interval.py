@@ -330,7 +330,7 @@ def mp_basis(packing, dof, p, R):
     if packing.dim == 3 and packing.shapes[p] == Shape.SPHEROID and dof.ndof[p] > 0:
         k = int(symmetry_axis_index(packing.semiaxes)[p])
         nd = int(dof.ndof[p])
-        for c, m in zip((nd - 2, nd - 1), ((k + 1) % 3, (k + 2) % 3)):
+        for c, m in zip((nd - 2, nd - 1), ((k + 1) % 3, (k + 2) % 3), strict=True):
             for a in range(3):
                 B[3 + a][c] = R[a, m]
     return B
@@ -389,9 +389,9 @@ def test_projected_A_and_blocks_contain_reference(dim, kind, sep, seed, periodic
         T = [[mp.mpf(0)] * K for _ in range(2 * nl)]
         for side, p in enumerate((0, pj)):
             B = mp_basis(pk, system.dof, p, R[side])
-            for l in range(nl):
+            for ll in range(nl):
                 for k in range(min(kmax, len(B[0]))):
-                    T[side * nl + l][side * kmax + k] = B[l][k]
+                    T[side * nl + ll][side * kmax + k] = B[ll][k]
         ok = system.index[0] >= 0
         scale = float(max(abs(v) for v in g))
         hscale = float(max(abs(v) for row in H for v in row))

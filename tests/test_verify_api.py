@@ -21,10 +21,10 @@ from jamcert.verify.rump import (
 def grid_stiffness(k, dim=2, shift=1.0):
     """Dim-D grid Laplacian + shift*I: lambda_min = shift + dim*(2 - 2cos(pi/(k+1)))."""
     T = sp.diags([-np.ones(k - 1), 2 * np.ones(k), -np.ones(k - 1)], [-1, 0, 1])
-    I = sp.eye(k)
-    L = sp.kron(T, I) + sp.kron(I, T) if dim == 2 else None
+    eye = sp.eye(k)
+    L = sp.kron(T, eye) + sp.kron(eye, T) if dim == 2 else None
     if dim == 3:
-        L = sp.kron(sp.kron(T, I), I) + sp.kron(sp.kron(I, T), I) + sp.kron(sp.kron(I, I), T)
+        L = sp.kron(sp.kron(T, eye), eye) + sp.kron(sp.kron(eye, T), eye) + sp.kron(sp.kron(eye, eye), T)
     lam = shift + dim * (2 - 2 * np.cos(np.pi / (k + 1)))
     return sp.csc_matrix(L + shift * sp.eye(L.shape[0])), lam
 

@@ -119,8 +119,9 @@ def exact_shape_matrices_3d(semiaxes, quaternions):
         for j in range(i, 3):
             num = sum(A2[:, k] * Rn[i][k] * Rn[j][k] for k in range(3))
             num = np.where(twou > 0, num * (2 ** np.maximum(twou, 0)), num)
-            f = np.array([nu / de for nu, de in zip(num, den_s)], dtype=np.float64)
-            exact = np.array([_is_exact(fv, nu, de) for fv, nu, de in zip(f, num, den_s)], dtype=bool)
+            f = np.array([nu / de for nu, de in zip(num, den_s, strict=True)], dtype=np.float64)
+            exact = np.array([_is_exact(fv, nu, de) for fv, nu, de in zip(f, num, den_s, strict=True)],
+                             dtype=bool)
             lo = np.where(exact, f, np.nextafter(f, -np.inf))
             hi = np.where(exact, f, np.nextafter(f, np.inf))
             P[:, i, j, 0], P[:, i, j, 1] = lo, hi

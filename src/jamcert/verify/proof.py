@@ -9,7 +9,9 @@ give certified lower bounds on its smallest eigenvalue.
 
 Layers: :func:`prepare_interval_matrix` checks and lays out [H_mid ± H_rad]; one
 *engine* per method and storage factors it at a given shift (:class:`RumpDense`,
-:class:`RumpSparse`, :class:`IntervalCholeskyDense`, :class:`IntervalCholeskySparse`);
+:class:`RumpSparse`, :class:`IntervalCholeskyDense`, :class:`IntervalCholeskySparse`;
+each is built as ``Engine(mid, rad, n)`` from what :func:`prepare_interval_matrix`
+returns, dense or sparse to match);
 :func:`prove_positive_definite` and :func:`certified_lower_bound` drive the engines.
 """
 
@@ -229,11 +231,6 @@ def _rad_norm(rad, n):
 class RumpDense:
     """Rump's test on a dense interval matrix: LAPACK Cholesky of mid − c I.
 
-    Parameters
-    ----------
-    mid, rad, n
-        As returned by :func:`prepare_interval_matrix` (dense).
-
     Methods
     -------
     apriori_shift()
@@ -280,9 +277,9 @@ class RumpDense:
 class RumpSparse:
     """Rump's test on a sparse interval matrix: CHOLMOD (LLᵀ, cvxopt's AMD order).
 
-    Same interface as :class:`RumpDense` (``mid``, ``rad``: CSC matrices from
-    :func:`prepare_interval_matrix`); the error bound uses the actual row counts of
-    each factor, the a-priori shift those predicted by our symbolic analysis.
+    Same interface as :class:`RumpDense` (``mid``, ``rad``: CSC matrices); the error
+    bound uses the actual row counts of each factor, the a-priori shift those predicted
+    by our symbolic analysis.
     """
 
     def __init__(self, mid, rad, n):
@@ -388,11 +385,6 @@ class RumpSparse:
 class IntervalCholeskyDense:
     """Alefeld–Mayer interval Cholesky of a dense interval matrix.
 
-    Parameters
-    ----------
-    mid, rad, n
-        As returned by :func:`prepare_interval_matrix` (dense).
-
     Methods
     -------
     run(sigma) -> (status, idx, dlo, dhi)
@@ -451,8 +443,8 @@ def _ordering(mid, n, ordering):
 class IntervalCholeskySparse:
     """Alefeld–Mayer interval Cholesky of a sparse interval matrix along an ordering.
 
-    Same interface as :class:`IntervalCholeskyDense` (``mid``, ``rad``: CSC matrices
-    from :func:`prepare_interval_matrix`); pivots are in the order ``perm``
+    Same interface as :class:`IntervalCholeskyDense` (``mid``, ``rad``: CSC matrices);
+    pivots are in the order ``perm``
     (``ordering``: ``"amd"``, ``"rcm"`` or ``"natural"``).
     """
 

@@ -876,10 +876,10 @@ def reduced_enclosure_batch(r, P, i, j, lam0, basis, index, blocks_mid):
         Tm[:] = 0.0
         for side in range(2):
             p = i[c] if side == 0 else j[c]
-            for l in range(nl):
+            for ll in range(nl):
                 for k in range(kmax):
-                    Tm[side * nl + l, side * kmax + k, 0] = basis[p, l, k, 0]
-                    Tm[side * nl + l, side * kmax + k, 1] = basis[p, l, k, 1]
+                    Tm[side * nl + ll, side * kmax + k, 0] = basis[p, ll, k, 0]
+                    Tm[side * nl + ll, side * kmax + k, 1] = basis[p, ll, k, 1]
         # HT = H T (skipping exact zeros of T), red = Tᵀ HT, g = Tᵀ grad
         for b in range(K):
             if index[c, b] < 0:
