@@ -8,7 +8,7 @@ import pytest
 import scipy.sparse as sp
 
 from jamcert.verify import Proof, certified_lower_bound, prove_positive_definite
-from jamcert.verify.proof import _prepare, _RumpSparse
+from jamcert.verify.proof import RumpSparse, prepare_interval_matrix
 from jamcert.verify.rump import (
     ETA,
     UNIT_ROUNDOFF,
@@ -21,10 +21,10 @@ from jamcert.verify.rump import (
 def grid_stiffness(k, dim=2, shift=1.0):
     """Dim-D grid Laplacian + shift*I: lambda_min = shift + dim*(2 - 2cos(pi/(k+1)))."""
     T = sp.diags([-np.ones(k - 1), 2 * np.ones(k), -np.ones(k - 1)], [-1, 0, 1])
-    I = sp.eye(k)
-    L = sp.kron(T, I) + sp.kron(I, T) if dim == 2 else None
+    eye = sp.eye(k)
+    L = sp.kron(T, eye) + sp.kron(eye, T) if dim == 2 else None
     if dim == 3:
-        L = sp.kron(sp.kron(T, I), I) + sp.kron(sp.kron(I, T), I) + sp.kron(sp.kron(I, I), T)
+        L = sp.kron(sp.kron(T, eye), eye) + sp.kron(sp.kron(eye, T), eye) + sp.kron(sp.kron(eye, eye), T)
     lam = shift + dim * (2 - 2 * np.cos(np.pi / (k + 1)))
     return sp.csc_matrix(L + shift * sp.eye(L.shape[0])), lam
 
@@ -66,7 +66,7 @@ def test_cholmod_factor_reuse_regression():
     A = X @ X.T / 30 + 0.1 * np.eye(30)
     A = 0.5 * (A + A.T)
     lam = np.linalg.eigvalsh(A)[0]
-    eng = _RumpSparse(*_prepare(sp.csc_matrix(A), None, "t", True)[:3])
+    eng = RumpSparse(*prepare_interval_matrix(sp.csc_matrix(A), None, "t", True)[:3])
     assert eng.run(0.5 * lam)[0]
     assert not eng.run(lam + 0.5)[0]
     assert not eng.run(2 * lam)[0]
