@@ -12,7 +12,7 @@ self-stress is used matters:
   1 for a single ellipse among four, → α² for large lattices);
 * the certificate's pre-stress SDP finds such a stress on its own.
 
-Sign convention (DESIGN.md): second-order jammed ⇔ H_V negative definite.
+Sign convention (docs/architecture.md): second-order jammed ⇔ H_V negative definite.
 
 Usage::
 

@@ -1,7 +1,7 @@
 """Tests of the Perram–Wertheim kernels in ``jamcert.geometry.pw``.
 
 Every kernel is checked against an independent evaluation (stumpy's ``naive_*``
-pattern, STYLE.md):
+pattern, as in tests/naive.py):
 
 (a) λ* and ζ against a vectorised numpy Newton/bisection on F'(λ) (using the
     paper's F_λλ identity and ``numpy.linalg.solve``) and against
@@ -50,7 +50,7 @@ LAM_COND_FACTOR = 1e3
 #: are maximal values of the same F, so they agree to a few ulps of μ².
 ZETA_RTOL = 1e-13
 
-#: Finite differences must agree to ≥ 7 significant digits (DESIGN.md target),
+#: Finite differences must agree to ≥ 7 significant digits (docs/architecture.md, targets),
 #: relative to the block's largest entry.  Richardson with h and h/2 has truncation
 #: ~h⁴; ζ is evaluated in extended precision (rounding ~1e-18, amplified by 1/h²).
 #: In float64 the rounding term alone reached 1e-4 relative for aspect ratio 10 with

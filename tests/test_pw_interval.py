@@ -1,6 +1,6 @@
 """Tests of the rigorous PW derivative enclosures (``jamcert.verify.pw_interval``).
 
-The reference (stumpy's ``naive_*`` pattern, STYLE.md) is an independent mpmath
+The reference (stumpy's ``naive_*`` pattern; tests/naive.py) is an independent mpmath
 evaluation at ``MP_DPS`` digits: ζ = max_λ F(λ) by a secant iteration on F'(λ) with
 linear solves (no inverse formula, no derivative formula of pw.py), rotations by
 Rodrigues' formula of the exponential chart, and the gradient/Hessian by central finite

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from jamcert.pipeline import certify
+from jamcert import certify
 from jamcert.rigidity.spectral import (
     ldl_inertia,
     null_spaces,

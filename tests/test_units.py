@@ -8,10 +8,10 @@ scene in its own units (a unit of 1), certified by the same code.
 
 import numpy as np
 import pytest
+from naive import naive_min_zeta, naive_move
 
 import jamcert
 from jamcert.scenes import SCENES, scene
-from naive import naive_min_zeta, naive_move
 
 #: Scales of the whole scene: SI-like, an odd factor (not a power of two), and large.
 SCALES = (1e-8, 1e-6, 3.7e-3, 1e6, 1e8)

@@ -1,6 +1,6 @@
 """The `Packing` model: particles, their shapes, orientations, box and DOF model.
 
-Conventions (DESIGN.md, fixed):
+Conventions (docs/architecture.md, fixed):
 
 * 2D orientation is an angle θ; the first semiaxis lies along (cos θ, sin θ).
 * 3D orientation is a unit quaternion (w, x, y, z) rotating body to lab frame;
@@ -462,7 +462,7 @@ class DOFModel:
 
 
 def dof_model(packing: Packing, *, remove_global_translations: bool | None = None) -> DOFModel:
-    """The DOF model of DESIGN.md for ``packing``.
+    """The DOF model of docs/architecture.md for ``packing``.
 
     Disks and spheres have no rotation DOF; a spheroid's spin about its symmetry axis
     is removed (its rotation DOFs are the two lab-frame axes perpendicular to the

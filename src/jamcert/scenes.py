@@ -9,7 +9,7 @@ Each builder returns a :class:`~jamcert.packing.Packing` with an explicit contac
 The registry :data:`SCENES` maps a name to a :class:`Scene` ``(build, verdict, order,
 description)``; :func:`scene` builds one by name (the CLI uses both).
 
-Expected verdicts follow the sign convention of DESIGN.md ("Signs"): second-order
+Expected verdicts follow the sign convention of docs/architecture.md ("Signs"): second-order
 jammed ⇔ H_V = Vᵀ H(f) V negative definite for some strict self-stress f.
 """
 

@@ -8,7 +8,7 @@ and tuples so that numba kernels can read them as compile-time constants.
 # ──── Packing ─────────────────────────────────────────────────────────────────
 
 #: Relative tolerance under which two semiaxes count as equal when detecting the
-#: shape class.  Deliberately tiny (DESIGN.md): near-spheres with α − 1 ≈ 1e-6 are a
+#: shape class.  Deliberately tiny (docs/architecture.md): near-spheres with α − 1 ≈ 1e-6 are a
 #: regime the paper studies, and calling them spheres would change the verdict.
 SHAPE_RTOL = 1e-14
 
@@ -96,7 +96,7 @@ ACTIVE_RTOL = 1e-7
 
 #: method="auto" solves the SDP directly up to this many floppy modes, and uses
 #: the cutting plane beyond. Measured on 2 shared cores (see docs/lp_sdp.md):
-#: direct Clarabel 0.1 s at n = 30, 2 s at n = 60, 23 s at n = 100 (DESIGN.md:
+#: direct Clarabel 0.1 s at n = 30, 2 s at n = 60, 23 s at n = 100 (docs/architecture.md:
 #: 128 s at 150); the cutting plane 0.5–2 s at n = 60 and 0.45 s (3 iterations)
 #: against 23 s direct on the 10×10 rectangular lattice (n = 64, n_ss = 16).
 SDP_DIRECT_MAX_N = 40

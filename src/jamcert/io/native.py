@@ -1,4 +1,4 @@
-"""The native packing formats of DESIGN.md: JSON (``jamcert.packing`` v1) and NPZ."""
+"""The native packing formats of docs/architecture.md: JSON (``jamcert.packing`` v1) and NPZ."""
 
 from __future__ import annotations
 
@@ -18,7 +18,7 @@ _REQUIRED = ("dim", "centers", "semiaxes", "orientations")
 
 
 def packing_to_dict(packing: Packing) -> dict:
-    """The JSON-ready dict of a packing (keys exactly as in DESIGN.md)."""
+    """The JSON-ready dict of a packing (keys exactly as in docs/architecture.md)."""
     out = {
         "format": FORMAT,
         "version": VERSION,

@@ -1,4 +1,4 @@
-"""The `Certificate`: a verdict with its evidence, serialisable to JSON (DESIGN.md)."""
+"""The `Certificate`: a verdict with its evidence, serialisable to JSON (docs/certificate.md)."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..io.atomic import atomic_write
+from ..io import atomic_write, json_ready
 from ..tolerances import OPEN_CONTACT_HINT
 
 FORMAT = "jamcert.certificate"
@@ -15,23 +15,6 @@ VERSION = 1
 
 VERDICTS = ("jammed", "not_jammed", "inconclusive")
 EVIDENCE = ("rigorous", "witness", "numerical")
-
-
-def _plain(x):
-    if isinstance(x, dict):
-        return {str(k): _plain(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_plain(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return _plain(x.tolist())
-    if isinstance(x, (np.floating, float)):
-        x = float(x)
-        return x if np.isfinite(x) else (None if np.isnan(x) else ("inf" if x > 0 else "-inf"))
-    if isinstance(x, (np.integer,)):
-        return int(x)
-    if isinstance(x, np.bool_):
-        return bool(x)
-    return x
 
 
 
@@ -110,7 +93,7 @@ class Certificate:
         for key in ("verdict", "order", "evidence", "reason", "n_particles", "n_dof", "n_contacts",
                     "n_stresses", "n_floppy", "contacts", "self_stress", "unjamming_motion",
                     "max_eig_HV", "rattlers", "rigorous", "timings", "checks"):
-            out[key] = _plain(getattr(self, key))
+            out[key] = json_ready(getattr(self, key))
         return out
 
     def to_json(self, indent=1) -> str:

@@ -16,7 +16,7 @@
 Each stage returns a frozen record (`stages`); the `Stopwatch` is the only object passed
 along that changes.
 
-Sign convention (DESIGN.md "Signs"): the *largest* eigenvalue of H_V decides.
+Sign convention (docs/architecture.md, "Signs"): the *largest* eigenvalue of H_V decides.
 """
 
 from __future__ import annotations

@@ -141,7 +141,7 @@ def find_self_stress(backbone: Backbone, system, nulls: NullSpaceResult, *, solv
 
 
 def idle_particles(backbone: Backbone, f):
-    """Mobile particles none of whose contacts carries force in ``f``: rattlers (DESIGN.md).
+    """Mobile particles none of whose contacts carries force in ``f``: rattlers (docs/architecture.md).
 
     Returns
     -------

@@ -131,7 +131,7 @@ def ldl_inverse_operator(M, shift):
     """LinearOperator applying (M − shift·I)⁻¹ through a qdldl LDLᵀ factorisation.
 
     qdldl (AMD ordering, no pivoting) had ~7× less fill than SuperLU on H_k at
-    N_f = 6·10⁴ (DESIGN.md); it needs the matrix quasi-definite, which holds for
+    N_f = 6·10⁴ (docs/architecture.md); it needs the matrix quasi-definite, which holds for
     H_k − σI with σ below its spectrum, the only way it is used here.
     """
     import qdldl
