@@ -184,7 +184,8 @@ def test_contacts_match_brute_force(d, box_size):
         assert abs(got[k] - z) <= 1e-13 * (1 + abs(z))
     # near pairs: the closest non-contacts, sorted, never contacts themselves
     near = [
-        naive_canonical(a, b, m) for a, b, m in zip(net.near["i"], net.near["j"], net.near["image"], strict=True)
+        naive_canonical(a, b, m)
+        for a, b, m in zip(net.near["i"], net.near["j"], net.near["image"], strict=True)
     ]
     assert not set(near) & set(got)
     assert np.all(np.diff(net.near["zeta"]) >= 0) and np.all(net.near["zeta"] > BRUTE_TOL)
@@ -448,7 +449,8 @@ def test_relabelling_invariance(seed, d, perm):
     inv = np.argsort(perm)
     q = Packing(dim=d, centers=p.centers[inv], semiaxes=p.semiaxes[inv], orientations=p.orientations[inv])
     net2, sys2 = system(q)
-    key2 = {naive_canonical(a, b, m): c for c, (a, b, m) in enumerate(zip(net2.i, net2.j, net2.image, strict=True))}
+    key2 = {naive_canonical(a, b, m): c
+            for c, (a, b, m) in enumerate(zip(net2.i, net2.j, net2.image, strict=True))}
     assert len(key2) == net.m
     A, A2 = sys.A.toarray(), sys2.A.toarray()
     for c in range(net.m):
