@@ -141,6 +141,13 @@ def test_md_ellipse_packing_snaps_to_a_jammed_packing(md_ellipses):
     assert cert.verdict == "jammed" and cert.order == 2 and cert.n_stresses == 1
 
 
+def test_snap_failure_is_not_an_input_error():
+    """A packing that cannot be snapped is valid input with an analysis result (issue 10)."""
+    from jamcert.errors import InvalidPackingError, JamcertError
+
+    assert issubclass(SnapError, JamcertError) and not issubclass(SnapError, InvalidPackingError)
+
+
 def test_inconsistent_network_raises():
     """A triangular lattice with every neighbour as a contact is overconstrained
     (3N contacts, 2N DOFs); in a box stretched along x no configuration closes them all."""

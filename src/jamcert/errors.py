@@ -26,9 +26,10 @@ class SolverError(JamcertError, RuntimeError):
     """A solver backend failed in a way that leaves no usable answer."""
 
 
-class SnapError(InvalidPackingError):
+class SnapError(JamcertError, RuntimeError):
     """The jamming point of the contact network could not be found near the packing
-    (:func:`jamcert.snap_to_contact`)."""
+    (:func:`jamcert.snap_to_contact`).  A numerical outcome about a valid packing, not an
+    input error: ``certify --snap`` then certifies the packing as given and says why."""
 
 
 class EnclosureError(JamcertError, RuntimeError):
