@@ -177,6 +177,21 @@ HK_FLOPPY_RTOL = 1e-8
 #: 1e-6 accuracy means f left the self-stress space and is rejected.
 SDP_STRESS_RESIDUAL_RTOL = 1e-6
 
+#: Non-contacts with contact_tol < |ζ| ≤ NEAR_PAIR_BAND·contact_tol are "near pairs": a
+#: slightly larger tolerance would make them contacts, change the network and possibly
+#: the verdict, so the certificate lists them (``checks.near_pairs``).  Two decades: the
+#: band is about the network (MD gaps ~1/p spread over a few decades), not about the
+#: decision margins of the other thresholds.
+NEAR_PAIR_BAND = 100.0
+
+#: Printed bounds keep this many significant digits, rounded toward safety (lower bounds
+#: down, upper bounds up: `certificate.format_bound`); three match the old ".3g" output.
+BOUND_DIGITS = 3
+
+#: The tolerance suggested to include the near pairs is their largest |ζ| times this,
+#: rounded up: a margin so that rounding in the user's file cannot leave one just outside.
+NEAR_PAIR_SUGGEST_FACTOR = 1.5
+
 # ──── Witness motions ─────────────────────────────────────────────────────────
 
 #: Witness motions are tried as computed (None), then rounded to these many significant
@@ -184,8 +199,12 @@ SDP_STRESS_RESIDUAL_RTOL = 1e-6
 #: other modes from eigenvectors of a degenerate H_V (e.g. lattices).
 WITNESS_ROUND_DIGITS = (None, 8, 3)
 
-#: Path parameters at which a witness is checked, relative to a motion normalised so
-#: that its largest displacement is one particle size (translations) or one radian.
+#: Path parameters at which a witness is checked, relative to a motion normalised so that
+#: max(|Q̇|, √|Q̈|) is one particle size (translations) or one radian, and then multiplied by
+#: the relative margin of the expansion (9) (`witness.expansion_window`: the leading term
+#: of each contact over the scale it cancels from).  Measured on the mobile ellipses of
+#: tests/test_witness.py: unscaled, the openings fell below half the prediction at 1/5 of
+#: the largest time; scaled, observed and predicted ratios agree within 2 %.
 WITNESS_TIMES = (1e-2, 3e-3, 1e-3, 3e-4)
 
 #: A contact counts as opened at time t when ζ(t) exceeds this (ζ is ~1e-16 accurate).
@@ -200,6 +219,25 @@ WITNESS_EXPANSION_RTOL = 1e-9
 #: Along the path no displacement exceeds this fraction of ζ₀ of the nearest
 #: non-contact (when ζ₀ < 1/WITNESS_GAP_FRACTION): "small t" must stay below the gaps.
 WITNESS_GAP_FRACTION = 0.1
+
+#: A motion whose checked openings do not scale like the expansion predicts (Δζ ∝ t at
+#: first order, ∝ t² at second) is outside the range of the expansion: the ratio of the
+#: opening at the two largest times must match the predicted ratio within this factor.
+#: Measured within 1.02 on the scaled times of every passing witness of the tests.
+WITNESS_SCALING_FACTOR = 1.5
+
+#: When the openings do not scale as predicted, the check times move down by a decade,
+#: at most this many times (the asymptotic range may start lower than the estimate).
+WITNESS_WINDOW_SHIFTS = 3
+
+#: A witness must move a particle measurably at the smallest checked time: by at least
+#: this fraction of a particle size (translations) or this many radians, and by at least
+#: WITNESS_MIN_ULPS units in the last place of the largest coordinate.  A motion that
+#: does not move (t ~ 1e-302 when an unlisted contact has ζ₀ = 0) opens nothing.
+WITNESS_MIN_DISPLACEMENT = 1e-10
+
+#: ... and 10⁴ ulps: a displacement of a few ulps is rounding, not motion.
+WITNESS_MIN_ULPS = 1e4
 
 # ──── Proofs ──────────────────────────────────────────────────────────────────
 
