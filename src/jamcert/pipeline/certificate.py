@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass, field
+from decimal import ROUND_CEILING, ROUND_FLOOR, Decimal
 
 import numpy as np
 
 from ..io.atomic import atomic_write
-from ..tolerances import OPEN_CONTACT_HINT
+from ..tolerances import BOUND_DIGITS, NEAR_PAIR_SUGGEST_FACTOR, OPEN_CONTACT_HINT
 
 FORMAT = "jamcert.certificate"
 VERSION = 1
@@ -33,6 +34,40 @@ def _plain(x):
         return bool(x)
     return x
 
+
+def format_bound(x, kind, digits=BOUND_DIGITS) -> str:
+    """A bound printed with ``digits`` significant digits, rounded toward safety.
+
+    A lower bound is rounded down, an upper bound up (3.526 as a lower bound prints
+    "3.52", −3.526 as an upper bound "-3.52"), from the exact binary value of ``x``, so
+    the printed number is a bound whenever ``x`` is.
+
+    Parameters
+    ----------
+    x : float
+    kind : {"lower", "upper"}
+    digits : int
+
+    Returns
+    -------
+    str
+    """
+    if kind not in ("lower", "upper"):
+        raise ValueError(f"format_bound: kind must be 'lower' or 'upper' (got {kind!r})")
+    x = float(x)
+    if not np.isfinite(x) or x == 0.0:
+        return f"{x:g}"
+    d = Decimal(x)  # exact
+    q = Decimal(1).scaleb(d.adjusted() - digits + 1)
+    r = d.quantize(q, rounding=ROUND_FLOOR if kind == "lower" else ROUND_CEILING)
+    # r has at most ``digits`` significant digits: printing its double with as many gives r
+    return f"{float(r):.{digits}g}"
+
+
+def suggested_contact_tol(near_pairs) -> str:
+    """The contact tolerance that would include every near pair (``checks.near_pairs``):
+    NEAR_PAIR_SUGGEST_FACTOR times their largest |ζ|, rounded up."""
+    return format_bound(NEAR_PAIR_SUGGEST_FACTOR * max(abs(p["zeta"]) for p in near_pairs), "upper")
 
 
 @dataclass(frozen=True, eq=False)
@@ -138,7 +173,7 @@ class Certificate:
             r = self.rigorous
             if r.get("proved"):
                 lines.append(f"proof:     {r.get('method')} with k = {r.get('k'):.3g}: "
-                             f"lambda_min(H_k) >= {r.get('lower_bound'):.3g}")
+                             f"lambda_min(H_k) >= {format_bound(r.get('lower_bound'), 'lower')}")
             else:
                 lines.append(f"proof:     {r.get('message', 'not attempted')}")
         if self.self_stress is not None and len(self.self_stress):
@@ -151,6 +186,18 @@ class Certificate:
             lines.append(f"note:      the contacts are open by up to zeta = {gap:.2g}; a packing "
                          "at finite pressure (e.g. from MD) is better snapped first "
                          "(--snap, jamcert.snap_to_contact; docs/snap.md)")
+        near = self.checks.get("near_pairs")
+        if near:
+            z = max(abs(p["zeta"]) for p in near)
+            lines.append(f"note:      {len(near)} pair(s) lie just outside the contact tolerance (|zeta| up "
+                         f"to {z:.3g}, checks.near_pairs, e.g. {near[0]['pair'][:2]}); contact_tol "
+                         f"(--contact-tol) = {suggested_contact_tol(near)} would "
+                         "include them and may change the verdict")
+        unlisted = self.checks.get("unlisted_touching")
+        if unlisted:
+            lines.append(f"note:      {len(unlisted)} touching pair(s) are missing from the explicit "
+                         "contact list (checks.unlisted_touching); trust_contacts=True (--trust-contacts) "
+                         "analyses the list as given")
         t = sum(v for v in self.timings.values() if isinstance(v, (int, float)))
         lines.append(f"time:      {t:.3f} s")
         return "\n".join(lines)

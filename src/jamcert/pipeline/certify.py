@@ -21,15 +21,21 @@ Sign convention (DESIGN.md "Signs"): the *largest* eigenvalue of H_V decides.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from ..geometry.contacts import contact_network, remove_rattlers
 from ..packing import Packing
 from ..rigidity.assembly import RigidSystem, assemble
-from ..tolerances import DEFAULT_CONTACT_TOL, DENSE_DOF_LIMIT, MAX_RATTLER_RESTARTS, SPARSE_FIRST_DOF
-from .certificate import Certificate
+from ..tolerances import (
+    DEFAULT_CONTACT_TOL,
+    DENSE_DOF_LIMIT,
+    MAX_RATTLER_RESTARTS,
+    NEAR_PAIR_BAND,
+    SPARSE_FIRST_DOF,
+)
+from .certificate import Certificate, suggested_contact_tol
 from .first_order import find_null_spaces, find_self_stress, first_order_flex, idle_particles, rattler_flex
 from .rigorous import attach_proof
 from .second_order import hk_test, hv_test
@@ -56,6 +62,7 @@ def certify(
     keep_rattlers: bool = False,
     rank_rtol: float | None = None,
     k: float | None = None,
+    trust_contacts: bool = False,
 ) -> Certificate:
     """Certify whether ``packing`` is jammed (Section V.C of Donev et al. 2007).
 
@@ -82,6 +89,11 @@ def certify(
     k : float, optional
         Stiffness for H_k = k A Aᵀ − H in the rigorous proof (default: chosen to
         maximise the certified margin).
+    trust_contacts : bool
+        With an explicit contact list that leaves out touching pairs (|ζ| ≤ contact_tol;
+        ``checks.unlisted_touching``), a ``not_jammed`` answer becomes ``inconclusive``
+        (the motion may run into the missing contacts) unless this is True.  ``jammed``
+        stands either way: more constraints cannot unjam.
 
     Returns
     -------
@@ -98,7 +110,8 @@ def certify(
     else:
         rattlers, keep = remove_rattlers(packing.n, packing.dim, net.i, net.j, packing.frozen)
     # open "contacts" (a packing at finite pressure): the summary suggests snapping
-    checks = {"contact_zeta_max": float(np.abs(net.zeta).max()) if net.m else 0.0}
+    checks = {"contact_zeta_max": float(np.abs(net.zeta).max()) if net.m else 0.0,
+              **network_checks(net, contact_tol)}
     backbone = make_backbone(packing, net, rattlers, keep)
     for restart in range(MAX_RATTLER_RESTARTS + 1):
         analysis = analyse(backbone, solver=solver, rank_rtol=rank_rtol, rigorous=rigorous, k=k,
@@ -108,7 +121,65 @@ def certify(
             break
         # a non-strict self-stress: its idle particles are rattlers, start again
         backbone = drop_idle(packing, backbone, analysis.idle)
-    return _certificate(analysis, checks, clock.timings)
+    outcome = network_caveats(analysis.outcome, checks, contact_tol, trust_contacts)
+    return _certificate(replace(analysis, outcome=outcome), checks, clock.timings)
+
+
+def _pair_list(d, k):
+    return [int(d["i"][k]), int(d["j"][k]), [int(v) for v in d["image"][k]]]
+
+
+def network_checks(net, tol) -> dict:
+    """``checks`` entries on the contact network itself (not on the verdict).
+
+    ``near_pairs``: non-contacts with tol < |ζ| ≤ NEAR_PAIR_BAND·tol, ``{pair, zeta,
+    factor}`` (factor = |ζ|/tol) — a slightly larger tolerance changes the network.
+    ``unlisted_touching``: with an explicit list, the touching pairs it leaves out
+    (``{pair, zeta}``).  Entries appear only when non-empty.
+    """
+    out = {}
+    near = net.near
+    if tol > 0 and len(near.get("zeta", ())):
+        z = np.abs(np.asarray(near["zeta"], dtype=float))
+        band = np.flatnonzero((z > tol) & (z <= NEAR_PAIR_BAND * tol))
+        if band.size:
+            out["near_pairs"] = [{"pair": _pair_list(near, k), "zeta": float(near["zeta"][k]),
+                                  "factor": float(z[k] / tol)} for k in band]
+    un = net.unlisted
+    if len(un.get("zeta", ())):
+        out["unlisted_touching"] = [{"pair": _pair_list(un, k), "zeta": float(un["zeta"][k])}
+                                    for k in range(len(un["zeta"]))]
+    return out
+
+
+def network_caveats(outcome: Outcome, checks, tol, trust_contacts) -> Outcome:
+    """``outcome`` with what the network leaves open said in its reason (Section V.C).
+
+    Unlisted touching pairs (unless ``trust_contacts``) turn ``not_jammed`` into
+    ``inconclusive``: the analysis saw a network without them, so its motion is evidence
+    for another packing (the motion check stops most such motions already, as they cannot
+    move measurably).  ``jammed`` stands: more constraints cannot unjam.
+    Near pairs are named in the reason with the tolerance that would include them.
+    """
+    reason = outcome.reason
+    unlisted = checks.get("unlisted_touching")
+    if unlisted and not trust_contacts:
+        shown = ", ".join(f"{tuple(p['pair'][:2])}" for p in unlisted[:5])
+        shown += " ..." if len(unlisted) > 5 else ""
+        note = (f"{len(unlisted)} touching pair(s) are missing from the explicit contact list ({shown}; "
+                "checks.unlisted_touching); pass trust_contacts=True to analyse the list as given")
+        if outcome.verdict == "not_jammed":
+            outcome = replace(outcome, verdict="inconclusive", evidence="numerical", motion=None)
+            reason = f"{note}: the unjamming motion of the listed contacts proves nothing ({reason})"
+        else:
+            reason = f"{reason}; {note}"
+    near = checks.get("near_pairs")
+    if near:
+        zmax = max(abs(p["zeta"]) for p in near)
+        reason += (f"; {len(near)} pair(s) lie just outside contact_tol = {tol:g} (|zeta| up to "
+                   f"{zmax:.3g}, {zmax / tol:.3g}x; checks.near_pairs): contact_tol = "
+                   f"{suggested_contact_tol(near)} would make them contacts and may change the verdict")
+    return replace(outcome, reason=reason)
 
 
 @dataclass(frozen=True, eq=False)
