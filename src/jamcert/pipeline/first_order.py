@@ -16,12 +16,16 @@ from ..packing import dof_model
 from ..rigidity.assembly import assemble
 from ..rigidity.spectral import null_spaces, sparse_self_stresses
 from ..tolerances import (
+    DECISION_BAND,
     LP13_BASIS_MAX,
     MIN_GAP,
+    PRIMAL_RTOL,
     RANK_RTOL,
+    STRESS_EPS_TOL,
     STRESS_RESIDUAL_FACTOR,
     STRESS_SIGN_RTOL,
 )
+from .margins import ABOVE, BELOW, UNDECIDED, side, sign_class
 from .stages import Backbone, NullSpaceResult, Outcome, SelfStress, inconclusive, preceded_by
 from .witness import find_witness
 
@@ -93,6 +97,12 @@ def find_self_stress(backbone: Backbone, system, nulls: NullSpaceResult, *, solv
     Donev et al. (2007).  The stress f (mean 1) is re-checked against A: ‖A f‖/(σ_max ‖f‖)
     ≤ STRESS_RESIDUAL_FACTOR · max(zero_rtol, RANK_RTOL).
 
+    Every decision keeps the margin of `margins.side` (docs/stability.md): the sign of the
+    smallest entry, LP (13)'s own equilibrium re-check (PRIMAL_RTOL) and the re-check
+    above.  A residual within the band is polished (`polish_stress`, the least-squares
+    projection onto null(A)) and decided on the polished stress; any other quantity
+    within its band makes the outcome ``inconclusive`` with the reason.
+
     Returns
     -------
     SelfStress, or Outcome when the verdict is already decided (or undecidable).
@@ -105,14 +115,20 @@ def find_self_stress(backbone: Backbone, system, nulls: NullSpaceResult, *, solv
     if nulls.n_stresses == 1:
         s = nulls.S[:, 0]
         s = s if s.sum() >= 0 else -s
-        if s.min() < -STRESS_SIGN_RTOL * np.abs(s).max():
+        # the smallest entry relative to the largest: both signs, a zero entry, or strict
+        sign = sign_class(s.min() / np.abs(s).max(), STRESS_SIGN_RTOL)
+        if sign == "negative":
             if nulls.gap < MIN_GAP:
                 return inconclusive(1, f"the unique self-stress has both signs but the singular-value "
                                        f"gap {nulls.gap:.3g} is ambiguous", checks)
             return first_order_flex(backbone, system, "the unique self-stress is not non-negative",
                                     solver=solver, clock=clock)
         f = s * (m / s.sum())
-        kind = "strict" if f.min() > STRESS_SIGN_RTOL * f.max() else "non_strict"
+        if sign is None:
+            return inconclusive(1, undecided_reason("the smallest entry of the unique self-stress, "
+                                                    "relative to the largest,", f.min() / f.max(),
+                                                    STRESS_SIGN_RTOL, "STRESS_SIGN_RTOL"), checks, f=f)
+        kind = "strict" if sign == "positive" else "non_strict"
     else:
         from ..opt import lp  # cvxpy costs ~1 s to import: only when an LP is needed
 
@@ -123,21 +139,77 @@ def find_self_stress(backbone: Backbone, system, nulls: NullSpaceResult, *, solv
                                         solver=solver)
         checks["lp13"] = {"status": res.status, "kind": res.kind, "epsilon": res.epsilon,
                           "message": res.message}
-        if res.kind is None or (res.f is None and res.kind != "none"):
+        rel_af = res.residuals.get("rel_Af", np.nan) if res.residuals else np.nan
+        if res.kind is None and res.f is not None and nulls.S is not None \
+                and side(rel_af, PRIMAL_RTOL) == UNDECIDED:
+            # LP (13)'s equilibrium re-check sat within the band of PRIMAL_RTOL (the snapped
+            # rectangular lattice: 1.09e-7): decide on the polished stress instead
+            f = polish_stress(res.f, nulls.S, m)
+            checks["lp13"]["polished"] = {"rel_Af_lp": float(rel_af), "min_f": float(f.min())}
+            sign = sign_class(float(f.min()), STRESS_EPS_TOL)
+            if sign not in ("positive", "zero"):
+                why = ("has a negative entry" if sign == "negative" else
+                       undecided_reason("its smallest entry (mean 1)", f.min(), STRESS_EPS_TOL,
+                                        "STRESS_EPS_TOL"))
+                return inconclusive(1, "LP (13) left the self-stress undecided and the polished stress "
+                                    + why, checks, f=f)
+            kind = "strict" if sign == "positive" else "non_strict"
+        elif res.kind is None or (res.f is None and res.kind != "none"):
             return inconclusive(1, f"LP (13) left the self-stress undecided ({res.status}: {res.message})",
                                 checks)
-        if res.kind == "none":
+        elif res.kind == "none":
             return preceded_by(checks, first_order_flex(backbone, system, "LP (13): no non-negative "
                                                         "self-stress", solver=solver, clock=clock))
-        f, kind = res.f, res.kind
-    # re-check the self-stress against the original matrix
-    af = float(np.linalg.norm(A @ f) / (np.linalg.norm(f) * max(nulls.sigma_max, 1e-300)))
+        else:
+            f, kind = res.f, res.kind
+    # re-check the self-stress against the original matrix, polishing it when within the band
+    limit = STRESS_RESIDUAL_FACTOR * max(nulls.zero_rtol, RANK_RTOL)
+    af = relative_residual(A, f, nulls.sigma_max)
     checks["self_stress"] = {"kind": kind, "min": float(f.min()), "max": float(f.max()),
-                             "rel_residual_Af": af}
-    if af > STRESS_RESIDUAL_FACTOR * max(nulls.zero_rtol, RANK_RTOL):
-        return inconclusive(1, f"the self-stress fails the equilibrium re-check (|Af|/(|A||f|) = {af:.2g})",
-                            checks, f=f)
+                             "rel_residual_Af": af, "limit": limit}
+    if side(af, limit) == UNDECIDED and nulls.S is not None:
+        f = polish_stress(f, nulls.S, m)
+        af = relative_residual(A, f, nulls.sigma_max)
+        checks["self_stress"].update({"polished": True, "min": float(f.min()), "max": float(f.max()),
+                                      "rel_residual_Af": af})
+    verdict = side(af, limit)
+    if verdict != BELOW:
+        what = ("fails the equilibrium re-check" if verdict == ABOVE else
+                f"is within a factor {DECISION_BAND:g} of the equilibrium limit {limit:.2g}, even polished")
+        return inconclusive(1, f"the self-stress {what} (|Af|/(|A||f|) = {af:.2g})", checks, f=f)
     return SelfStress(f, kind, checks)
+
+
+def relative_residual(A, f, sigma_max) -> float:
+    """‖A f‖ / (σ_max ‖f‖): the equilibrium defect of f, scale-free."""
+    return float(np.linalg.norm(A @ f) / (np.linalg.norm(f) * max(sigma_max, 1e-300)))
+
+
+def polish_stress(f, S, m):
+    """The least-squares projection of ``f`` onto the self-stress space, with mean 1.
+
+    S has orthonormal columns (either null-space route), so the projection is S (Sᵀ f):
+    it removes the solver's equilibrium error outside span(S).
+
+    Parameters
+    ----------
+    f : (M,) float array
+    S : (M, n_stresses) float array
+    m : int
+        Number of contacts (the normalisation eᵀf = M of LP (13)).
+
+    Returns
+    -------
+    (M,) float array
+    """
+    g = S @ (S.T @ np.asarray(f, dtype=float))
+    return g * (m / g.sum())
+
+
+def undecided_reason(what, value, threshold, name) -> str:
+    """The reason of an ``inconclusive`` outcome whose quantity sat within the margin band."""
+    return (f"{what} {value:.3g}, is within the margin band of {name} = {threshold:g} "
+            f"(docs/stability.md): undecided, not decided by rounding")
 
 
 def idle_particles(backbone: Backbone, f):
