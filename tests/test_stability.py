@@ -329,3 +329,20 @@ def test_snapped_lattice_is_decided_on_the_polished_stress():
     if "polished" in lp13:  # the residual landed in the band on this machine
         assert side(lp13["polished"]["rel_Af_lp"], 1e-7) == UNDECIDED
     assert cert.checks["self_stress"]["rel_residual_Af"] < cert.checks["self_stress"]["limit"] / DECISION_BAND
+
+
+def test_jittered_triangular_lattice_is_decided_on_the_polished_stress():
+    """Finding of the wide sweep: triangular_lattice_disks(5, 6) with noise 3e-14 (copy 4 of
+    the slow sweep) made Clarabel stop at ``optimal_inaccurate`` on LP (13) (primal_ineq
+    1.16e-7 against PRIMAL_RTOL 1e-7, dual residual 5.7e-5): inconclusive.  Its f = S w is a
+    strict self-stress by a wide margin, which the polish re-check proves: jammed, order 1."""
+    import warnings
+
+    name = "triangular_lattice_disks[5x6]"
+    label, p = copies(ALL[name][0](), 7 + sum(map(ord, name)), wide=True)[3]
+    assert label == "noise 3e-14"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        cert = certify(p)
+    assert (cert.verdict, cert.order) == ("jammed", 1), cert.reason
+    assert cert.self_stress.min() > 10 * DECISION_BAND * 1e-7

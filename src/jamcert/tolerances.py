@@ -180,10 +180,10 @@ SDP_STRESS_RESIDUAL_RTOL = 1e-6
 #: Decision margin (docs/stability.md): a quantity within this factor of the threshold it
 #: is compared with, on either side, is *undecided by that test* and goes to a more
 #: accurate step (a polished self-stress) or to ``inconclusive`` with the reason.  The
-#: thresholds sit ≥ 10⁵ above the rounding of the canonical scenes and their perturbed
-#: copies (measured: |Af| ~ 1e-16 against 1e-7, max eig H_V / tol ≥ 3e8), and a
-#: perturbation of the last digits moves a quantity by far less than a factor 10, so
-#: inside the band the side of the threshold is the rounding's, not the packing's.
+#: quantities of the stability harness (docs/stability.md, 287 certifications of perturbed
+#: scenes) stay ≥ 9e4 times away from their thresholds (|max eig H_V|/tol ≥ 6.7e8), while
+#: last-digit changes move a quantity by far less than a factor 10: inside the band the side
+#: of the threshold is the rounding's, not the packing's.
 DECISION_BAND = 10.0
 
 # ──── Witness motions ─────────────────────────────────────────────────────────

@@ -19,7 +19,6 @@ from ..tolerances import (
     DECISION_BAND,
     LP13_BASIS_MAX,
     MIN_GAP,
-    PRIMAL_RTOL,
     RANK_RTOL,
     STRESS_EPS_TOL,
     STRESS_RESIDUAL_FACTOR,
@@ -98,10 +97,11 @@ def find_self_stress(backbone: Backbone, system, nulls: NullSpaceResult, *, solv
     ≤ STRESS_RESIDUAL_FACTOR · max(zero_rtol, RANK_RTOL).
 
     Every decision keeps the margin of `margins.side` (docs/stability.md): the sign of the
-    smallest entry, LP (13)'s own equilibrium re-check (PRIMAL_RTOL) and the re-check
-    above.  A residual within the band is polished (`polish_stress`, the least-squares
-    projection onto null(A)) and decided on the polished stress; any other quantity
-    within its band makes the outcome ``inconclusive`` with the reason.
+    smallest entry and the equilibrium re-check above.  An LP (13) answer its own re-checks
+    left undecided (e.g. a residual just above PRIMAL_RTOL), and a re-check residual within
+    the band, are polished (`polish_stress`, the least-squares projection onto null(A)) and
+    decided on the polished stress; any other quantity within its band makes the outcome
+    ``inconclusive`` with the reason.
 
     Returns
     -------
@@ -139,21 +139,20 @@ def find_self_stress(backbone: Backbone, system, nulls: NullSpaceResult, *, solv
                                         solver=solver)
         checks["lp13"] = {"status": res.status, "kind": res.kind, "epsilon": res.epsilon,
                           "message": res.message}
-        rel_af = res.residuals.get("rel_Af", np.nan) if res.residuals else np.nan
-        if res.kind is None and res.f is not None and nulls.S is not None \
-                and side(rel_af, PRIMAL_RTOL) == UNDECIDED:
-            # LP (13)'s equilibrium re-check sat within the band of PRIMAL_RTOL (the snapped
-            # rectangular lattice: 1.09e-7): decide on the polished stress instead
+        if res.kind is None and res.f is not None and nulls.S is not None:
+            # LP (13) undecided by its own re-checks (the snapped rectangular lattice: rel ‖Af‖
+            # 1.09e-7 against PRIMAL_RTOL 1e-7; a jittered triangular lattice: primal_ineq
+            # 1.16e-7): any f ≥ 0 with A f = 0 and a clearly positive minimum proves "strict",
+            # optimal or not, so decide on its polish, re-checked against A below
             f = polish_stress(res.f, nulls.S, m)
-            checks["lp13"]["polished"] = {"rel_Af_lp": float(rel_af), "min_f": float(f.min())}
-            sign = sign_class(float(f.min()), STRESS_EPS_TOL)
-            if sign not in ("positive", "zero"):
-                why = ("has a negative entry" if sign == "negative" else
-                       undecided_reason("its smallest entry (mean 1)", f.min(), STRESS_EPS_TOL,
-                                        "STRESS_EPS_TOL"))
-                return inconclusive(1, "LP (13) left the self-stress undecided and the polished stress "
-                                    + why, checks, f=f)
-            kind = "strict" if sign == "positive" else "non_strict"
+            checks["lp13"]["polished"] = {"rel_Af_lp": res.residuals.get("rel_Af"),
+                                          "min_f": float(f.min())}
+            if sign_class(float(f.min()), STRESS_EPS_TOL) != "positive":
+                why = undecided_reason("its smallest entry (mean 1)", f.min(), STRESS_EPS_TOL,
+                                       "STRESS_EPS_TOL") if f.min() > 0 else "has a non-positive entry"
+                return inconclusive(1, f"LP (13) left the self-stress undecided ({res.status}: "
+                                       f"{res.message}) and its polished stress {why}", checks, f=f)
+            kind = "strict"
         elif res.kind is None or (res.f is None and res.kind != "none"):
             return inconclusive(1, f"LP (13) left the self-stress undecided ({res.status}: {res.message})",
                                 checks)
