@@ -205,6 +205,15 @@ BOUND_DIGITS = 3
 #: rounded up: a margin so that rounding in the user's file cannot leave one just outside.
 NEAR_PAIR_SUGGEST_FACTOR = 1.5
 
+#: Decision margin (docs/stability.md): a quantity within this factor of the threshold it
+#: is compared with, on either side, is *undecided by that test* and goes to a more
+#: accurate step (a polished self-stress) or to ``inconclusive`` with the reason.  The
+#: quantities of the stability harness (docs/stability.md, 287 certifications of perturbed
+#: scenes) stay ≥ 9e4 times away from their thresholds (|max eig H_V|/tol ≥ 6.7e8), while
+#: last-digit changes move a quantity by far less than a factor 10: inside the band the side
+#: of the threshold is the rounding's, not the packing's.
+DECISION_BAND = 10.0
+
 # ──── Witness motions ─────────────────────────────────────────────────────────
 
 #: Witness motions are tried as computed (None), then rounded to these many significant
