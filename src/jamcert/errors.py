@@ -42,3 +42,29 @@ class InaccurateSolveWarning(RuntimeWarning):
 class InputWarning(UserWarning):
     """The input was accepted with a change the user should know of (e.g. duplicate
     contacts merged); the message names the field and the entries."""
+
+
+class ResumeMismatchError(JamcertError, ValueError):
+    """A checkpoint was written by a run with other parameters than the one asked to resume
+    it; ``differences`` lists ``(name, in_checkpoint, requested)``."""
+
+    def __init__(self, message, differences=()):
+        super().__init__(message)
+        self.differences = list(differences)
+
+
+class GenerationInterrupted(JamcertError):
+    """``generate_packing`` stopped on request (SIGINT/SIGTERM) between two cycles.
+
+    ``checkpoint`` is the file holding the last completed cycle (None without one),
+    ``signum`` the signal, ``cycle`` and ``collisions`` the counters of that state and
+    ``parameters`` the run's parameters (what a resume must repeat)."""
+
+    def __init__(self, message, *, checkpoint=None, signum=None, cycle=0, collisions=0,
+                 parameters=None):
+        super().__init__(message)
+        self.checkpoint = checkpoint
+        self.signum = signum
+        self.cycle = cycle
+        self.collisions = collisions
+        self.parameters = dict(parameters or {})

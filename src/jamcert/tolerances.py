@@ -401,6 +401,21 @@ EOS_SPHERE_RTOL = 1e-12
 #: by this relative slack, for the rounding of φ (volumes over a determinant, ~1e-15).
 EOS_PHI_SLACK = 1e-12
 
+#: Densest packing fractions known (proved) for congruent disks, π/√12 (Thue; L. Fejes
+#: Tóth 1940), and spheres, π/√18 (Kepler's conjecture, Hales, Ann. Math. 162, 1065
+#: (2005)).  A ``generate --density`` target at or above them can never be reached.
+#: Ellipses, ellipsoids and mixtures have no proved bound (ellipsoids beat 0.7405:
+#: Donev et al., PRL 92, 255506 (2004)): above these values they only get a warning.
+DENSEST_DISK_FRACTION = 0.9068996821171089
+DENSEST_SPHERE_FRACTION = 0.7404804896930611
+
+#: Below this reduced pressure of the fixed-density measurement run the collision counts
+#: do not define a contact network: non-contact neighbours still collide.  Measured on 30
+#: binary disks with 500 N collisions (two seeds each): p ≈ 1e3 gave 66–67 "contacts"
+#: (Z̄ = 4.4–4.5, not isostatic), p ≈ 1e2 77 (Z̄ = 5.1), p ≈ 3 683 (a gas); p ≈ 1e4 gave
+#: the isostatic 60 (Z̄ = 4.00) in both.  Such states get their pressure and φ only.
+MD_CONTACT_NETWORK_MIN_PRESSURE = 5e3
+
 # ──── Pictures ────────────────────────────────────────────────────────────────
 
 #: Motion components below this fraction of the largest one are not drawn.

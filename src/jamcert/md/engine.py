@@ -42,6 +42,9 @@ MAX_EVENTS_PER_COLLISION_BUDGET = 1e9
 #: 5.9 / 5.3 e3 collisions/s.
 HORIZON_COLLISION_TIMES = 1.0
 
+#: The counters of ``MDEngine.totals``, in the order a checkpoint stores them.
+TOTALS_KEYS = ("collisions", "transfers", "checks", "maxiter", "time")
+
 #: Initial capacities; doubled on overflow.
 INITIAL_NEIGHBOURS = 24
 HEAP_EVENTS_PER_PARTICLE = 64
@@ -146,7 +149,7 @@ class MDEngine:
         self.S = None
         self.logging = False
         self._log_chunks = []
-        self.totals = {"collisions": 0, "transfers": 0, "checks": 0, "maxiter": 0, "time": 0.0}
+        self.totals = {k: 0.0 if k == "time" else 0 for k in TOTALS_KEYS}
 
     # ------------------------------------------------------------------ state access
     @property
@@ -375,7 +378,8 @@ class MDEngine:
         return {"x": A["x"].copy(), "v": A["v"].copy(), "q": A["q"].copy(),
                 "w": A["w"].copy(), "a": A["a"].copy(), "inv_I": A["inv_I"].copy(),
                 "cnt": self.cnt.copy(), "horizon": np.array(self.horizon),
-                "caps": np.array([self.nb_cap, self.heap_cap, self.log_cap], dtype=np.int64)}
+                "caps": np.array([self.nb_cap, self.heap_cap, self.log_cap], dtype=np.int64),
+                "totals": np.array([float(self.totals[k]) for k in TOTALS_KEYS])}
 
     def load_state(self, st):
         A = self._arr
@@ -384,6 +388,9 @@ class MDEngine:
         self.cnt[...] = st["cnt"]
         self.horizon = float(st["horizon"])
         self.nb_cap, self.heap_cap, self.log_cap = (int(c) for c in st["caps"])
+        if "totals" in st:  # counters are cumulative over resumes
+            for k, v in zip(TOTALS_KEYS, st["totals"], strict=True):
+                self.totals[k] = float(v) if k == "time" else int(v)
 
     def min_zeta(self):
         """Smallest PW ζ over all pairs of non-frozen-pair particles (overlap check)."""

@@ -17,16 +17,19 @@ Protocol (Donev et al. 2007, Sec. I.A; Donev, Torquato & Stillinger, J. Comput. 
 from __future__ import annotations
 
 import os
+import secrets
 import sys
 import time
 
 import numpy as np
 
+from ..errors import GenerationInterrupted
 from ..geometry.contacts import remove_rattlers
-from ..io import atomic_write
 from ..packing import Packing
+from ..tolerances import MD_CONTACT_NETWORK_MIN_PRESSURE
 from . import network
 from ._kernels import ST_COUNT, ST_EMPTY, ST_EVENTS, ST_TIME
+from .checkpoint import check_resume, code_version, load_checkpoint, save_checkpoint
 from .engine import MDEngine, particle_volumes
 
 #: Size ratio and number fraction of large particles of the binary mixture, as in the
@@ -133,10 +136,11 @@ def random_start(semiaxes, box, rng, density=START_DENSITY, max_sweeps=200):
 
 
 class _Progress:
-    def __init__(self, enabled):
+    def __init__(self, enabled, coll0=0):
         self.enabled = enabled
         self.t0 = time.perf_counter()
         self.last = 0.0
+        self.coll0 = coll0  # collisions of a resumed state: not part of this run's rate
 
     def update(self, coll, p, phi, force=False):
         if not self.enabled:
@@ -146,7 +150,7 @@ class _Progress:
             return
         self.last = now
         el = now - self.t0
-        rate = coll / el if el > 0 else 0.0
+        rate = (coll - self.coll0) / el if el > 0 else 0.0
         phis = f"{phi:.5f}" if phi is not None else "  -  "
         sys.stderr.write(f"\r[md] {coll:>11d} coll  {rate:9.3g} coll/s  p = {p:9.3g}  "
                          f"phi = {phis}  {el:7.1f} s")
@@ -177,38 +181,91 @@ def reduced_pressure(virial, dim, n_mobile, kT, t):
 
 def compress(engine, *, target_pressure=1e6, target_density=None,
              growth_rate=DEFAULT_GROWTH_RATE, final_growth_rate=DEFAULT_FINAL_GROWTH_RATE,
-             max_collisions=None, max_cycles=None, progress=False, checkpoint=None,
-             state=None, extra_checkpoint=None):
+             max_collisions=None, max_cycles=None, max_time=None, progress=False,
+             checkpoint=None, state=None, parameters=None, should_stop=None):
     """Lubachevsky–Stillinger compression of ``engine`` until the target pressure.
 
-    Returns a dict of statistics: ``pressure`` (last cycle), ``collisions``,
-    ``cycles``, ``converged``, ``history`` ((cycles, 4) array of [collisions, p, φ, κ]).
+    Parameters
+    ----------
+    max_collisions : int, optional
+        Budget of compression collisions, counted from the start of the run (a resumed
+        state brings its count): the last cycle is shortened to end exactly there.
+    max_time : float, optional
+        Budget of wall seconds of this call, checked between cycles (one cycle may end
+        after it).
+    checkpoint : path, optional
+        Written every ``CHECKPOINT_INTERVAL`` s, at the end, and on a stop request; it
+        always holds a state between two *full* cycles (before a budget-shortened last
+        cycle), so resuming it continues the uninterrupted run bit for bit.
+    state : dict, optional
+        Protocol counters of a checkpoint (:func:`jamcert.md.checkpoint.load_checkpoint`).
+    parameters : dict, optional
+        The run's parameters, stored in the checkpoint.
+    should_stop : callable, optional
+        Called between cycles; a true value (e.g. a signal number) writes the checkpoint
+        and raises :class:`~jamcert.errors.GenerationInterrupted`.
+
+    Returns
+    -------
+    dict
+        ``pressure`` (last cycle), ``collisions``, ``cycles``, ``converged`` (a target
+        reached), ``stop_reason`` (``"target"``, ``"max_collisions"``, ``"max_time"``,
+        ``"max_cycles"`` or ``"stalled"``: nothing can move), ``history`` ((cycles, 4)
+        array of [collisions, p, φ, κ]) and ``state`` (the counters, for a checkpoint).
     """
-    st = {"cycle": 0, "p": 1.0, "collisions": 0} if state is None else dict(state)
+    st = {"cycle": 0, "p": 1.0, "collisions": 0, "wall_time": 0.0} if state is None else dict(state)
     hist = list(st.get("history", []))
     n_mob = int((~engine.frozen).sum())
     per_cycle = max(COLLISIONS_PER_CYCLE * n_mob, 10)
-    bar = _Progress(progress)
-    last_ck = time.perf_counter()
-    converged = False
+    bar = _Progress(progress, st["collisions"])
+    t0 = last_ck = time.perf_counter()
+    wall0 = float(st.get("wall_time", 0.0))
+
+    def counters():
+        st["history"] = hist
+        st["wall_time"] = wall0 + time.perf_counter() - t0
+        return st
+
+    partial = False  # a cycle was shortened by the budget: the state left the full-cycle path
     while True:
         p = st["p"]
         phi = engine.packing_fraction()
         if p >= target_pressure or (target_density is not None and phi is not None
                                     and phi >= target_density):
-            converged = True
+            reason = "target"
             break
+        signum = should_stop() if should_stop is not None else None
+        if signum:
+            bar.close()
+            if checkpoint is not None:
+                save_checkpoint(checkpoint, engine, counters(), parameters)
+            raise GenerationInterrupted(
+                f"generate_packing: stopped on request after cycle {st['cycle']} "
+                f"({st['collisions']} collisions)", checkpoint=checkpoint,
+                signum=signum if type(signum) is int else None,
+                cycle=st["cycle"], collisions=st["collisions"], parameters=parameters)
         if max_collisions is not None and st["collisions"] >= max_collisions:
+            reason = "max_collisions"
             break
         if max_cycles is not None and st["cycle"] >= max_cycles:
+            reason = "max_cycles"
             break
+        if max_time is not None and time.perf_counter() - t0 >= max_time:
+            reason = "max_time"
+            break
+        n_cycle = per_cycle
+        if max_collisions is not None and max_collisions - st["collisions"] < per_cycle:
+            n_cycle = max_collisions - st["collisions"]
+            if checkpoint is not None and not partial:  # a larger budget resumes from here
+                save_checkpoint(checkpoint, engine, counters(), parameters)
+            partial = True
         engine.thermostat(1.0)
         kappa = growth_rate if p < P_SLOW else max(final_growth_rate,
                                                     growth_rate * np.sqrt(P_SLOW / p))
         g = kappa / mean_diameter(engine.a)  # v_th = 1 at kT = 1, m = 1
         t_stop = MAX_GROWTH_PER_CYCLE / g
         et0 = engine.temperature()
-        res = engine.run_cycle(per_cycle, g=g, t_stop=t_stop)
+        res = engine.run_cycle(n_cycle, g=g, t_stop=t_stop)
         et1 = engine.temperature()
         T = 0.5 * (et0 + et1)
         if res["t"] > 0 and n_mob > 0 and T > 0:
@@ -220,43 +277,29 @@ def compress(engine, *, target_pressure=1e6, target_density=None,
         hist.append([st["collisions"], p, np.nan if phi is None else phi, kappa])
         bar.update(st["collisions"], p, phi)
         if res["collisions"] == 0 and res["status"] == ST_EMPTY:
-            break  # nothing can move
-        if checkpoint is not None and time.perf_counter() - last_ck > CHECKPOINT_INTERVAL:
-            st["history"] = hist
-            save_checkpoint(checkpoint, engine, st, extra_checkpoint)
+            reason = "stalled"  # nothing can move
+            break
+        if (checkpoint is not None and not partial
+                and time.perf_counter() - last_ck > CHECKPOINT_INTERVAL):
+            save_checkpoint(checkpoint, engine, counters(), parameters)
             last_ck = time.perf_counter()
     bar.update(st["collisions"], st["p"], engine.packing_fraction(), force=True)
     bar.close()
-    st["history"] = hist
+    counters()
+    if checkpoint is not None and not partial:
+        save_checkpoint(checkpoint, engine, st, parameters)
     return {"pressure": st["p"], "collisions": st["collisions"], "cycles": st["cycle"],
-            "converged": converged, "history": np.array(hist).reshape(-1, 4), "state": st}
+            "converged": reason == "target", "stop_reason": reason,
+            "history": np.array(hist).reshape(-1, 4), "state": st}
 
 
-def save_checkpoint(path, engine, st, extra=None):
-    """Write the engine state and protocol counters to ``path`` (npz, atomic)."""
-    arrays = {f"engine_{k}": v for k, v in engine.state_dict().items()}
-    arrays["proto_cycle"] = np.array(st["cycle"])
-    arrays["proto_p"] = np.array(st["p"])
-    arrays["proto_collisions"] = np.array(st["collisions"])
-    arrays["proto_history"] = np.array(st.get("history", []), dtype=float).reshape(-1, 4)
-    for k, v in (extra or {}).items():
-        arrays[f"extra_{k}"] = np.asarray(v)
-    with atomic_write(path, "wb") as fh:
-        np.savez(fh, **arrays)
-
-
-def load_checkpoint(path):
-    z = np.load(path, allow_pickle=False)
-    eng = {k[len("engine_"):]: z[k] for k in z.files if k.startswith("engine_")}
-    st = {"cycle": int(z["proto_cycle"]), "p": float(z["proto_p"]),
-          "collisions": int(z["proto_collisions"]),
-          "history": [list(r) for r in z["proto_history"]]}
-    extra = {k[len("extra_"):]: z[k] for k in z.files if k.startswith("extra_")}
-    return eng, st, extra
-
-
-def measure_network(engine, *, n_collisions=None, kT=1.0):
+def measure_network(engine, *, n_collisions=None, kT=1.0, should_stop=None):
     """Fixed-density run at the current state: contacts, rattlers, forces.
+
+    The run goes in chunks of ``COLLISIONS_PER_CYCLE`` · N collisions so that a stop
+    request (``should_stop``, checked between chunks) is answered within one chunk; it
+    raises :class:`~jamcert.errors.GenerationInterrupted` (the compression's checkpoint
+    is the state to resume from).
 
     Returns
     -------
@@ -267,6 +310,7 @@ def measure_network(engine, *, n_collisions=None, kT=1.0):
     n_mob = int((~engine.frozen).sum())
     if n_collisions is None:
         n_collisions = FINAL_COLLISIONS_PER_PARTICLE * max(n_mob, 1)
+    chunk = max(COLLISIONS_PER_CYCLE * n_mob, 10)
     engine.thermostat(kT)
     engine.logging = True
     engine.take_log()
@@ -275,7 +319,13 @@ def measure_network(engine, *, n_collisions=None, kT=1.0):
     virial = 0.0
     T0 = engine.temperature()
     while done < n_collisions:
-        res = engine.run_cycle(n_collisions - done, g=0.0)
+        signum = should_stop() if should_stop is not None else None
+        if signum:
+            engine.logging = False
+            raise GenerationInterrupted(
+                f"generate_packing: stopped on request in the measurement run ({done} of "
+                f"{n_collisions} collisions)", signum=signum if type(signum) is int else None)
+        res = engine.run_cycle(min(chunk, n_collisions - done), g=0.0)
         done += res["collisions"]
         t_total += res["t"]
         virial += res["virial"]
@@ -311,7 +361,7 @@ def network_result(engine, net, *, check=True):
     """Packing with backbone contacts, PW-scaled forces (mean 1) and agreement stats."""
     keep = net["keep"]
     ci, cj, cimg = net["i"][keep], net["j"][keep], net["image"][keep]
-    contacts = [(int(a), int(b), tuple(int(v) for v in n)) for a, b, n in zip(ci, cj, cimg)]
+    contacts = [(int(a), int(b), tuple(int(v) for v in n)) for a, b, n in zip(ci, cj, cimg, strict=True)]
     packing = engine_packing(engine, contacts=contacts if contacts else None)
     f_e = net["f_euclid"][keep]
     if len(contacts):
@@ -326,12 +376,49 @@ def network_result(engine, net, *, check=True):
     return packing, contacts, f, stats
 
 
+def run_parameters(n, dim, *, semiaxes, ratio, beta, mixture, seed, box, target_pressure,
+                   target_density, growth_rate, final_growth_rate, final_collisions):
+    """Every parameter that shapes a run (what a checkpoint stores and a resume repeats).
+
+    Parameters that cannot matter are normalised away: ``beta`` in 2D or for α = 1,
+    ``ratio``/``beta`` with explicit ``semiaxes`` (stored as their exact values).
+    """
+    explicit = semiaxes is not None
+    return {
+        "n": int(n), "dim": int(dim), "mixture": mixture,
+        "semiaxes": np.asarray(semiaxes, dtype=float).tolist() if explicit else None,
+        "ratio": None if explicit else float(ratio),
+        "beta": None if explicit or dim == 2 or ratio == 1.0 else float(beta),
+        "seed": seed, "box": None if box is None else np.asarray(box, dtype=float).tolist(),
+        "target_pressure": float(target_pressure),
+        "target_density": None if target_density is None else float(target_density),
+        "growth_rate": float(growth_rate), "final_growth_rate": float(final_growth_rate),
+        "final_collisions": None if final_collisions is None else int(final_collisions),
+        "schedule": {"start_density": START_DENSITY, "collisions_per_cycle": COLLISIONS_PER_CYCLE,
+                     "max_growth_per_cycle": MAX_GROWTH_PER_CYCLE, "p_slow": P_SLOW,
+                     "final_collisions_per_particle": FINAL_COLLISIONS_PER_PARTICLE},
+        "code_version": code_version(),
+    }
+
+
+def target_missed(comp, phi, target_pressure, target_density):
+    """What a stopped compression missed: ``None`` when a target was reached."""
+    if comp["converged"]:
+        return None
+    out = {"stop_reason": comp["stop_reason"], "pressure_target": float(target_pressure),
+           "pressure_reached": float(comp["pressure"]),
+           "pressure_factor_short": float(target_pressure / comp["pressure"])}
+    if target_density is not None:
+        out.update(density_target=float(target_density), density_reached=phi)
+    return out
+
+
 def generate_packing(n, dim, *, semiaxes=None, ratio=1.0, beta=0.5, mixture="mono",
                      target_pressure=1e6, target_density=None, rng=None, progress=False,
-                     checkpoint=None, resume=False, max_collisions=None,
-                     growth_rate=DEFAULT_GROWTH_RATE,
+                     checkpoint=None, resume=False, force_resume=False, max_collisions=None,
+                     max_time=None, growth_rate=DEFAULT_GROWTH_RATE,
                      final_growth_rate=DEFAULT_FINAL_GROWTH_RATE, box=None,
-                     final_collisions=None, check=True):
+                     final_collisions=None, check=True, should_stop=None):
     """Generate a jammed packing by Lubachevsky–Stillinger compression.
 
     Parameters
@@ -352,15 +439,24 @@ def generate_packing(n, dim, *, semiaxes=None, ratio=1.0, beta=0.5, mixture="mon
         Stop when the reduced pressure p = PV/(NkT) exceeds this (1e6–1e9 typical).
     target_density : float, optional
         Stop earlier at this packing fraction.
-    rng : numpy.random.Generator, int or None
+    rng : int, numpy.random.Generator or None
+        An int is the seed; ``None`` draws one (``stats["seed"]``: the run can be repeated
+        and resumed); a Generator gives an unrecorded seed (``None``).
     progress : bool
         Progress line on stderr (collisions/s, pressure, density).
     checkpoint : path, optional
-        npz file written atomically every ``CHECKPOINT_INTERVAL`` s of compression.
+        npz file written atomically every ``CHECKPOINT_INTERVAL`` s of compression, at
+        its end and on a stop request (:mod:`jamcert.md.checkpoint`).
     resume : bool
-        Continue from ``checkpoint`` if it exists.
+        Continue from ``checkpoint`` if it exists.  Its parameters must equal this call's
+        (:func:`run_parameters`), else :class:`~jamcert.errors.ResumeMismatchError`.
+    force_resume : bool
+        Accept changes of the parameters in ``checkpoint.OVERRIDABLE`` (targets, schedule,
+        measurement length, code version); ``stats["resume_changes"]`` lists them.
     max_collisions : int, optional
-        Stop the compression after this many collisions (``stats["converged"]`` False).
+        Budget of compression collisions (the whole run's, across resumes).
+    max_time : float, optional
+        Budget of compression wall seconds of this call (checked between cycles).
     growth_rate, final_growth_rate : float
         Dimensionless growth rates κ = g D̄ / v_th of the schedule (module docstring).
     box : (d, d) array, optional
@@ -370,19 +466,29 @@ def generate_packing(n, dim, *, semiaxes=None, ratio=1.0, beta=0.5, mixture="mon
         Collisions of the fixed-density measurement run (default 500 per particle).
     check : bool
         Compare the forces with the rigidity matrix (dense SVD for M ≤ ``MD_DENSE_SVD_MAX``).
+    should_stop : callable, optional
+        Polled between cycles; a true value ends the run with the checkpoint written and
+        :class:`~jamcert.errors.GenerationInterrupted` raised (the CLI's SIGINT/SIGTERM).
 
     Returns
     -------
     packing : Packing
-        Final configuration, with the backbone contacts (rattlers removed) attached.
+        Final configuration, with the backbone contacts (rattlers removed) attached when
+        ``stats["contact_network"]``.
     contacts : list of (i, j, image)
+        Empty without a contact network.
     forces : (M,) float array
         PW-scaled forces, mean 1, one per contact.
     stats : dict
-        ``phi``, ``pressure`` (compression end), ``pressure_final`` (measurement run),
-        ``z_mean`` (backbone mean coordination), ``rattlers``, ``n_rattlers``,
-        ``collisions``, ``collision_rate``, ``wall_time``, ``residual``,
-        ``residual_rel``, ``correlation``, ``converged``, ``history``.
+        ``phi``, ``pressure`` (compression end), ``pressure_final`` (measurement run;
+        None when a budget stopped the compression), ``reached_target``, ``stop_reason``,
+        ``target_missed`` (None, or what was missed and by how much), ``contact_network``
+        (a target was reached and ``pressure_final`` ≥
+        ``tolerances.MD_CONTACT_NETWORK_MIN_PRESSURE``: only then are ``z_mean``,
+        ``n_contacts``, ``rattlers``, ``n_rattlers`` numbers, else None), ``seed``,
+        ``parameters``, ``collisions`` (compression + measurement, cumulative over
+        resumes), ``collision_rate``, ``wall_time``, ``compression_time``, ``residual``,
+        ``residual_rel``, ``correlation``, ``history``.
     """
     if dim not in (2, 3):
         raise ValueError(f"generate_packing: dim must be 2 or 3 (got {dim!r})")
@@ -390,7 +496,22 @@ def generate_packing(n, dim, *, semiaxes=None, ratio=1.0, beta=0.5, mixture="mon
     if n < 2:
         raise ValueError(f"generate_packing: n must be >= 2 (got {n!r})")
     t_start = time.perf_counter()
-    rng = np.random.default_rng(rng)
+    if rng is None:
+        seed = secrets.randbits(63)
+    elif isinstance(rng, (int, np.integer)):
+        seed = int(rng)
+    else:
+        seed = None
+    rng = np.random.default_rng(rng if seed is None else seed)
+    params = run_parameters(n, dim, semiaxes=semiaxes, ratio=ratio, beta=beta, mixture=mixture,
+                            seed=seed, box=box, target_pressure=target_pressure,
+                            target_density=target_density, growth_rate=growth_rate,
+                            final_growth_rate=final_growth_rate,
+                            final_collisions=final_collisions)
+    state, changes = None, []
+    if resume and checkpoint is not None and os.path.exists(checkpoint):
+        eng, state, saved = load_checkpoint(checkpoint)
+        changes = check_resume(checkpoint, saved, params, force=force_resume)
     base = make_semiaxes(n, dim, semiaxes=semiaxes, ratio=ratio, beta=beta, mixture=mixture,
                          rng=rng)
     if box is None:
@@ -403,43 +524,64 @@ def generate_packing(n, dim, *, semiaxes=None, ratio=1.0, beta=0.5, mixture="mon
     om = rng.normal(size=(n,) if dim == 2 else (n, 3))
     engine = MDEngine(dim, centers, base * s, orient, box=box, velocities=vel, omegas=om)
     engine.thermostat(1.0)
-    state = None
-    if resume and checkpoint is not None and os.path.exists(checkpoint):
-        eng, state, _ = load_checkpoint(checkpoint)
+    if state is not None:
         engine.load_state(eng)
+    wall0 = 0.0 if state is None else state["wall_time"]
     comp = compress(engine, target_pressure=target_pressure, target_density=target_density,
                     growth_rate=growth_rate, final_growth_rate=final_growth_rate,
-                    max_collisions=max_collisions, progress=progress, checkpoint=checkpoint,
-                    state=state)
-    if checkpoint is not None:
-        save_checkpoint(checkpoint, engine, comp["state"])
-    t_comp = time.perf_counter() - t_start
-    net = measure_network(engine, n_collisions=final_collisions)
-    packing, contacts, forces, agree = network_result(engine, net, check=check)
-    rat = net["rattlers"]
-    mob = ~rat
+                    max_collisions=max_collisions, max_time=max_time, progress=progress,
+                    checkpoint=checkpoint, state=state, parameters=params,
+                    should_stop=should_stop)
+    t_comp = comp["state"]["wall_time"]
+    phi = engine.packing_fraction()
+    missed = target_missed(comp, phi, target_pressure, target_density)
+    net = None
+    if missed is None:  # the measurement run belongs to a state at its target only
+        try:
+            net = measure_network(engine, n_collisions=final_collisions, should_stop=should_stop)
+        except GenerationInterrupted as exc:  # the compression's checkpoint is the state
+            raise GenerationInterrupted(str(exc), checkpoint=checkpoint, signum=exc.signum,
+                                        cycle=comp["cycles"], collisions=comp["collisions"],
+                                        parameters=params) from None
+    network_ok = net is not None and net["pressure"] >= MD_CONTACT_NETWORK_MIN_PRESSURE
+    if network_ok:
+        packing, contacts, forces, agree = network_result(engine, net, check=check)
+    else:  # a fluid or a stopped compression: no contact network to report
+        packing, contacts, forces, agree = engine_packing(engine), [], np.zeros(0), {}
+    wall = wall0 + (time.perf_counter() - t_start)  # earlier calls: up to their checkpoint
+    ncoll = comp["collisions"] + (net["collisions"] if net is not None else 0)
+    rat = net["rattlers"] if network_ok else None
     m = len(contacts)
-    wall = time.perf_counter() - t_start
-    ncoll = comp["collisions"] + net["collisions"]
     stats = {
-        "phi": engine.packing_fraction(),
+        "phi": phi,
         "pressure": comp["pressure"],
-        "pressure_final": net["pressure"],
-        "z_mean": 2.0 * m / max(int(mob.sum()), 1),
-        "rattlers": np.flatnonzero(rat),
-        "n_rattlers": int(rat.sum()),
-        "n_contacts": m,
+        "pressure_final": net["pressure"] if net is not None else None,
+        "reached_target": missed is None,
+        "stop_reason": comp["stop_reason"],
+        "target_missed": missed,
+        "contact_network": network_ok,
+        "contact_network_min_pressure": MD_CONTACT_NETWORK_MIN_PRESSURE,
+        "z_mean": 2.0 * m / max(int((~rat).sum()), 1) if network_ok else None,
+        "rattlers": np.flatnonzero(rat) if network_ok else None,
+        "n_rattlers": int(rat.sum()) if network_ok else None,
+        "n_contacts": m if network_ok else None,
         "collisions": ncoll,
+        "compression_collisions": comp["collisions"],
+        "measurement_collisions": net["collisions"] if net is not None else 0,
         "collision_rate": ncoll / wall if wall > 0 else None,
         "wall_time": wall,
         "compression_time": t_comp,
         "converged": comp["converged"],
         "history": comp["history"],
-        "count_gap": net["count_gap"],
+        "count_gap": net["count_gap"] if net is not None else None,
         "residual": agree.get("residual"),
         "residual_rel": agree.get("residual_rel"),
         "correlation": agree.get("correlation"),
         "sigma_min": agree.get("sigma_min"),
         "totals": dict(engine.totals),
+        "seed": seed,
+        "parameters": params,
+        "resumed": state is not None,
+        "resume_changes": [list(c) for c in changes],
     }
     return packing, contacts, forces, stats
