@@ -4,35 +4,69 @@ Example::
 
     jamcert generate 1000 --dim 2 --ratio 2 --mixture binary --pressure 1e6 --seed 1 \\
         -o packing.json --checkpoint packing.ck.npz --resume
+
+Exit status: 0 a target reached (files written); 2 invalid arguments or a checkpoint of
+another run (one line, before any work); 3 a budget (``--max-collisions``, ``--max-time``)
+or a stall stopped the run before its target (files written, the miss recorded);
+130 / 143 SIGINT / SIGTERM (checkpoint written, the resume command printed); 1 an
+internal failure.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
+import math
+import os
+import shlex
+import signal
 import sys
+import tempfile
 
+from ..errors import GenerationInterrupted, InvalidPackingError, ResumeMismatchError
 from ..io import atomic_write, json_ready, save_packing
+from ..tolerances import DENSEST_DISK_FRACTION, DENSEST_SPHERE_FRACTION
+
+#: Exit status of a run stopped by a budget before its target (docs/md.md).
+EXIT_TARGET_MISSED = 3
+
+#: Output formats by file extension (jamcert.io.save_packing).
+PACKING_EXTENSIONS = (".json", ".npz")
 
 
 def add_generate_parser(subparsers):
     """Add the ``generate`` subcommand to an argparse ``subparsers`` object."""
     g = subparsers.add_parser(
-        "generate", help="generate a jammed packing by event-driven MD (Lubachevsky-Stillinger)")
-    g.add_argument("n", type=int, help="number of particles")
+        "generate", help="generate a jammed packing by event-driven MD (Lubachevsky-Stillinger)",
+        epilog="exit status: 0 target reached; 2 invalid arguments or a checkpoint of another "
+               "run; 3 stopped by --max-collisions/--max-time before the target (files written, "
+               "reached_target false in the --forces stats); 130/143 SIGINT/SIGTERM (checkpoint "
+               "written); 1 internal failure")
+    g.add_argument("n", type=int, help="number of particles (>= 2)")
     g.add_argument("--dim", type=int, choices=(2, 3), default=2)
     g.add_argument("--ratio", type=float, default=1.0,
                    help="aspect ratio alpha >= 1 (1: disks/spheres; 3D shape 1 : alpha^beta : alpha)")
-    g.add_argument("--beta", type=float, default=0.5, help="3D middle-axis exponent (default 0.5)")
+    g.add_argument("--beta", type=float, default=0.5,
+                   help="3D middle-axis exponent in [0, 1] (default 0.5)")
     g.add_argument("--mixture", choices=("mono", "binary"), default="mono",
                    help="binary: one third of the particles 1.4x larger")
     g.add_argument("--pressure", type=float, default=1e6,
-                   help="target reduced pressure PV/(NkT) (default 1e6)")
-    g.add_argument("--density", type=float, default=None, help="stop at this packing fraction")
-    g.add_argument("--seed", type=int, default=None, help="random seed (reproducible runs)")
-    g.add_argument("--max-collisions", type=int, default=None)
+                   help="target reduced pressure PV/(NkT), finite and > 1 (default 1e6)")
+    g.add_argument("--density", type=float, default=None,
+                   help="or stop at this packing fraction, in (0, 1)")
+    g.add_argument("--seed", type=int, default=None,
+                   help="random seed (default: drawn and reported; a resume reuses the checkpoint's)")
+    g.add_argument("--max-collisions", type=int, default=None,
+                   help="budget of compression collisions; missing the target then exits 3")
+    g.add_argument("--max-time", type=float, default=None,
+                   help="budget of compression wall seconds; missing the target then exits 3")
     g.add_argument("-o", "--output", required=True, help="packing file (.json or .npz)")
-    g.add_argument("--checkpoint", default=None, help="checkpoint file (npz), written periodically")
-    g.add_argument("--resume", action="store_true", help="continue from --checkpoint if it exists")
+    g.add_argument("--checkpoint", default=None,
+                   help="checkpoint file (npz): written every 30 s, at the end and on Ctrl-C")
+    g.add_argument("--resume", action="store_true",
+                   help="continue from --checkpoint if it exists (same parameters only)")
+    g.add_argument("--force-resume", action="store_true",
+                   help="with --resume: accept new targets, schedule or code version")
     g.add_argument("--forces", default=None,
                    help="also write the contact forces and statistics to this JSON file")
     g.add_argument("--snap", action="store_true",
@@ -43,26 +77,142 @@ def add_generate_parser(subparsers):
     return g
 
 
-def run_generate(args):
-    """Handler of ``jamcert generate``: generate, then write the packing atomically."""
-    from ..errors import InvalidPackingError
-    from .generate import generate_packing
+def _bad(option, value, accepted):
+    return InvalidPackingError(f"generate: {option} {value}: {accepted}")
 
+
+def check_writable(option, path):
+    """Raise unless ``path`` can be written: its folder exists and takes a new file."""
+    folder = os.path.dirname(os.path.abspath(path))
+    if os.path.isdir(path):
+        raise _bad(option, path, "is a directory; give a file name")
+    if not os.path.isdir(folder):
+        raise _bad(option, path, f"directory {folder} does not exist")
+    try:  # os.access ignores root's rights and read-only mounts; a probe does not
+        fd, probe = tempfile.mkstemp(dir=folder, prefix=".jamcert-probe-")
+    except OSError as exc:
+        raise _bad(option, path, f"directory {folder} is not writable ({exc.strerror})") from None
+    os.close(fd)
+    os.unlink(probe)
+
+
+def densest_known(dim, ratio, mixture):
+    """The proved densest packing fraction of the system, or None when none is known."""
+    if ratio == 1.0 and mixture == "mono":
+        return DENSEST_DISK_FRACTION if dim == 2 else DENSEST_SPHERE_FRACTION
+    return None
+
+
+def check_arguments(args):
+    """Every check that needs no work, in the order of ``--help``; returns warnings."""
+    warnings = []
     if args.n < 2:
-        raise InvalidPackingError(f"generate: n must be >= 2 (got {args.n})")
-    if not args.ratio >= 1.0:
-        raise InvalidPackingError(f"generate: --ratio must be >= 1 (got {args.ratio})")
-    if not args.pressure > 1.0:
-        raise InvalidPackingError(f"generate: --pressure must be > 1 (got {args.pressure})")
+        raise _bad("n", args.n, "accepted: an integer >= 2")
+    if not (math.isfinite(args.ratio) and args.ratio >= 1.0):
+        raise _bad("--ratio", args.ratio, "accepted: a finite number >= 1")
+    if not 0.0 <= args.beta <= 1.0:
+        raise _bad("--beta", args.beta, "accepted: a number in [0, 1]")
+    if not (math.isfinite(args.pressure) and args.pressure > 1.0):
+        raise _bad("--pressure", args.pressure, "accepted: a finite number > 1 (1 is the "
+                   "ideal-gas value of the reduced pressure PV/(NkT))")
+    if args.density is not None:
+        if not 0.0 < args.density < 1.0:
+            raise _bad("--density", args.density, "accepted: a packing fraction in (0, 1)")
+        limit = densest_known(args.dim, args.ratio, args.mixture)
+        shape = "disks" if args.dim == 2 else "spheres"
+        if limit is not None and args.density >= limit:
+            raise _bad("--density", args.density, f"accepted: below {limit:.4f}, the densest "
+                       f"packing of equal {shape}")
+        mono = DENSEST_DISK_FRACTION if args.dim == 2 else DENSEST_SPHERE_FRACTION
+        if limit is None and args.density >= mono:
+            warnings.append(f"--density {args.density}: above the densest packing of equal "
+                            f"{shape} ({mono:.4f}); no bound is known for this system, the "
+                            "target may be unreachable")
+    if args.max_collisions is not None and args.max_collisions < 1:
+        raise _bad("--max-collisions", args.max_collisions, "accepted: an integer >= 1")
+    if args.max_time is not None and not (math.isfinite(args.max_time) and args.max_time > 0):
+        raise _bad("--max-time", args.max_time, "accepted: a finite number of seconds > 0")
+    if not args.output.endswith(PACKING_EXTENSIONS):
+        raise _bad("-o", args.output, "the format comes from the extension: .json or .npz")
+    check_writable("-o", args.output)
+    if args.forces is not None:
+        check_writable("--forces", args.forces)
+    if args.checkpoint is not None:
+        check_writable("--checkpoint", args.checkpoint)
     if args.resume and args.checkpoint is None:
         raise InvalidPackingError("generate: --resume needs --checkpoint FILE")
-    packing, contacts, forces, stats = generate_packing(
-        args.n, args.dim, ratio=args.ratio, beta=args.beta, mixture=args.mixture,
-        target_pressure=args.pressure, target_density=args.density, rng=args.seed,
-        progress=not args.quiet, checkpoint=args.checkpoint, resume=args.resume,
-        max_collisions=args.max_collisions)
+    if args.force_resume and not args.resume:
+        raise InvalidPackingError("generate: --force-resume needs --resume")
+    return warnings
+
+
+@contextlib.contextmanager
+def stop_on_signals():
+    """SIGINT/SIGTERM ask the run to stop after the current cycle (the yielded callable
+    returns the signal number); a second signal gets the default action: exit at once."""
+    got = []
+
+    def handler(signum, frame):
+        got.append(signum)
+        for s in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(s, signal.SIG_DFL)
+
+    try:
+        old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
+    except ValueError:  # not the main thread: no handlers, Ctrl-C raises as usual
+        yield lambda: None
+        return
+    try:
+        yield lambda: got[0] if got else None
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+
+
+def resume_command(args, seed):
+    """The ``jamcert generate`` command line that resumes this run."""
+    words = ["jamcert", "generate", str(args.n), "--dim", str(args.dim), "--ratio", repr(args.ratio)]
+    if args.dim == 3:
+        words += ["--beta", repr(args.beta)]
+    words += ["--mixture", args.mixture, "--pressure", repr(args.pressure)]
+    if args.density is not None:
+        words += ["--density", repr(args.density)]
+    if seed is not None:
+        words += ["--seed", str(seed)]
+    for opt, val in (("--max-collisions", args.max_collisions), ("--max-time", args.max_time),
+                     ("-o", args.output), ("--checkpoint", args.checkpoint),
+                     ("--forces", args.forces)):
+        if val is not None:
+            words += [opt, str(val)]
+    words += ["--resume"] + [f for f, on in (("--snap", args.snap), ("--quiet", args.quiet)) if on]
+    return shlex.join(words)
+
+
+def run_generate(args):
+    """Handler of ``jamcert generate``: check, generate, write atomically, exit honestly."""
+    from .generate import generate_packing
+
+    for w in check_arguments(args):
+        print(f"jamcert generate: warning: {w}", file=sys.stderr)
+    try:
+        with stop_on_signals() as should_stop:
+            packing, contacts, forces, stats = generate_packing(
+                args.n, args.dim, ratio=args.ratio, beta=args.beta, mixture=args.mixture,
+                target_pressure=args.pressure, target_density=args.density,
+                rng=_seed(args), progress=not args.quiet, checkpoint=args.checkpoint,
+                resume=args.resume, force_resume=args.force_resume,
+                max_collisions=args.max_collisions, max_time=args.max_time,
+                should_stop=should_stop)
+    except ResumeMismatchError as exc:
+        print(f"jamcert generate: error: {exc}", file=sys.stderr)
+        return 2
+    except GenerationInterrupted as exc:
+        return _interrupted(args, exc)
+    for name, old, new in stats["resume_changes"]:
+        print(f"jamcert generate: warning: --force-resume: {name} {old!r} -> {new!r}",
+              file=sys.stderr)
     summary = {k: json_ready(v) for k, v in stats.items() if k not in ("history",)}
-    if args.snap:
+    if args.snap and stats["contact_network"]:
         from ..snap import SnapError, snap_to_contact
 
         try:
@@ -74,16 +224,14 @@ def run_generate(args):
             contacts = list(packing.contacts)
             summary["snap"] = json_ready(snap.as_dict())
             summary["phi"] = packing.volume_fraction()
+    elif args.snap:
+        print("jamcert generate: warning: not snapped: no contact network", file=sys.stderr)
     write_packing(packing, args.output)
     if args.forces:
         with atomic_write(args.forces, "w", encoding="utf-8") as fh:
             json.dump({"contacts": [[i, j, list(n)] for i, j, n in contacts],
                        "forces": [float(x) for x in forces], "stats": summary}, fh)
-    phi = summary["phi"]
-    print(f"wrote {args.output}: N = {packing.n}, phi = {phi:.6f}, "
-          f"p = {stats['pressure_final']:.3g}, Z = {stats['z_mean']:.3f}, "
-          f"rattlers = {stats['n_rattlers']}, contacts = {len(contacts)}, "
-          f"{stats['collisions']} collisions in {stats['wall_time']:.1f} s", file=sys.stdout)
+    print(summary_line(args.output, packing.n, summary), file=sys.stdout)
     if "snap" in summary:
         sn = summary["snap"]
         print(f"snapped ({sn['method']}): max |zeta| {sn['zeta_before']:.3g} -> "
@@ -91,7 +239,66 @@ def run_generate(args):
               f"{sn['max_translation']:.3g} semiaxes / {sn['max_rotation']:.3g} rad, "
               f"{len(sn['added'])} contact(s) added, {len(sn['dropped'])} dropped",
               file=sys.stdout)
+    if not stats["reached_target"]:
+        print(f"jamcert generate: {missed_line(args, stats)}", file=sys.stderr)
+        return EXIT_TARGET_MISSED
     return 0
+
+
+def _seed(args):
+    """The seed of the run: --seed, else the checkpoint's on a resume, else None (drawn)."""
+    if args.seed is not None or not (args.resume and args.checkpoint
+                                     and os.path.exists(args.checkpoint)):
+        return args.seed
+    from .checkpoint import load_checkpoint
+
+    return load_checkpoint(args.checkpoint)[2].get("seed")
+
+
+def summary_line(path, n, s):
+    """One line: φ and p always; contacts and Z̄ only with a contact network."""
+    head = f"wrote {path}: N = {n}, phi = {s['phi']:.6f}, "
+    tail = f", seed {s['seed']}, {s['collisions']} collisions in {s['wall_time']:.1f} s"
+    if s["contact_network"]:
+        return (head + f"p = {s['pressure_final']:.3g}, Z = {s['z_mean']:.3f}, rattlers = "
+                f"{s['n_rattlers']}, contacts = {s['n_contacts']} (pairs above the collision-"
+                f"count gap of the fixed-density run)" + tail)
+    p = s["pressure_final"] if s["pressure_final"] is not None else s["pressure"]
+    why = (f"p < {s['contact_network_min_pressure']:.3g}: not near jamming"
+           if s["reached_target"] else "target not reached")
+    return head + f"p = {p:.3g} (no contact network: {why})" + tail
+
+
+def missed_line(args, stats):
+    """Which target the run missed, by how much, and what stopped it."""
+    m = stats["target_missed"]
+    budget = {"max_collisions": f"--max-collisions {args.max_collisions} "
+                                f"({stats['compression_collisions']} collisions run)",
+              "max_time": f"--max-time {args.max_time} s",
+              "stalled": "a stall (no particle could move)"}.get(m["stop_reason"], m["stop_reason"])
+    line = (f"target not reached: pressure {m['pressure_reached']:.3g} of {m['pressure_target']:.3g} "
+            f"({m['pressure_factor_short']:.3g}x short)")
+    if "density_target" in m:
+        line += f", density {m['density_reached']:.6f} of {m['density_target']:.6f}"
+    line += f"; stopped by {budget}; exit {EXIT_TARGET_MISSED}"
+    if args.checkpoint:
+        line += f"; continue with: {resume_command(args, stats['seed'])}"
+    return line
+
+
+def _interrupted(args, exc):
+    code = 128 + exc.signum if exc.signum else 130
+    name = signal.Signals(exc.signum).name if exc.signum else "interrupt"
+    if exc.checkpoint is not None:
+        where = (f"checkpoint of cycle {exc.cycle} ({exc.collisions} collisions) in "
+                 f"{exc.checkpoint}" if exc.cycle or exc.collisions else
+                 f"checkpoint in {exc.checkpoint}")
+        print(f"jamcert generate: {name}: {where}; resume with: "
+              f"{resume_command(args, exc.parameters.get('seed', args.seed))}", file=sys.stderr)
+    else:
+        print(f"jamcert generate: {name}: stopped, nothing saved (no --checkpoint)",
+              file=sys.stderr)
+    return code
 
 
 def write_packing(packing, path):
