@@ -200,10 +200,11 @@ def test_ellipses_denser_and_more_contacts_than_disks():
 
 
 def test_ellipse_packing_short_run():
-    # quick 2D ellipse compression: no overlaps, forces consistent with A
+    # quick 2D ellipse compression: no overlaps, forces consistent with A (at p = 1e3 the
+    # collision counts define no contact network: tolerances.MD_CONTACT_NETWORK_MIN_PRESSURE)
     pk, contacts, f, st = generate_packing(24, 2, ratio=2.0, mixture="binary",
-                                           target_pressure=1e3, rng=4)
-    assert st["converged"]
+                                           target_pressure=1e4, rng=4)
+    assert st["converged"] and st["contact_network"] and len(contacts) > 0
     from jamcert.geometry.contacts import contact_network
 
     net = contact_network(pk, tol=0.1)
