@@ -255,11 +255,16 @@ WITNESS_WINDOW_SHIFTS = 3
 #: A witness must move a particle measurably at the smallest checked time: by at least
 #: this fraction of a particle size (translations) or this many radians, and by at least
 #: WITNESS_MIN_ULPS units in the last place of the largest coordinate.  A motion that
-#: does not move (t ~ 1e-302 when an unlisted contact has ζ₀ = 0) opens nothing.
-WITNESS_MIN_DISPLACEMENT = 1e-10
+#: does not move (t ~ 1e-302 when an unlisted contact has ζ₀ = 0) opens nothing.  The
+#: opening it must show is ≳ the displacement (|∇ζ| ~ 1 per particle size), checked
+#: against WITNESS_OPEN_TOL = 1e-14: 1e-13 leaves a decade.  Genuine witnesses can be small:
+#: Fig. 5 with its ellipse shrunk by 1e-7 (gaps ~2e-7) is checked at displacements ~3e-12.
+WITNESS_MIN_DISPLACEMENT = 1e-13
 
-#: ... and 10⁴ ulps: a displacement of a few ulps is rounding, not motion.
-WITNESS_MIN_ULPS = 1e4
+#: ... and 100 ulps of the largest coordinate: a displacement of a few ulps is rounding of
+#: the coordinates, not motion (the moved coordinates must differ by far more than their
+#: own rounding error).
+WITNESS_MIN_ULPS = 100.0
 
 # ──── Proofs ──────────────────────────────────────────────────────────────────
 
