@@ -140,6 +140,21 @@ SDP_REPAIR_THETA_RTOL = 1e-9
 
 SDP_REPAIR_THETA_ATOL = 1e-15
 
+#: An eigenvector of the SDP's dual Z (tr Z = 1) is a candidate flex direction when its
+#: eigenvalue exceeds this fraction of λ_max(Z): interior-point duals leave ~1e-8 on the
+#: directions outside the optimal face (measured 1e-9…1e-8 on the periodic 6×6 lattice,
+#: against 1e-2…0.7 inside it), and 1e-4 keeps two decades from both.
+SDP_DUAL_RANK_RTOL = 1e-4
+
+#: Random directions x = Z^{1/2} g (g Gaussian, a fixed seed) drawn from the dual's range
+#: when no single eigenvector of Z is a flex (Z of rank > 1).  On the periodic 6×6 lattice
+#: (α = 1.5, rank Z = 3) the best of 64 had LP (19) ε = 0.016 where every eigenvector of Z
+#: had ε ≤ 1.4e-7; 64 samples cost ~1 ms of dense algebra at n_floppy = 46.
+SDP_FLEX_SAMPLES = 64
+
+#: Seed of those samples: the candidates, and so the verdict, are the same on every run.
+SDP_FLEX_SEED = 20070516
+
 # ──── Certification ───────────────────────────────────────────────────────────
 
 #: Relative size (to max |eig|, and to ‖H‖) below which an eigenvalue of H_V counts as 0.
@@ -204,6 +219,12 @@ BOUND_DIGITS = 3
 #: The tolerance suggested to include the near pairs is their largest |ζ| times this,
 #: rounded up: a margin so that rounding in the user's file cannot leave one just outside.
 NEAR_PAIR_SUGGEST_FACTOR = 1.5
+
+#: With several self-stresses and no blocking one, at most this many candidate flexes
+#: (`sdp.flex_directions`, best screened first) get LP (18) and a motion check before the
+#: answer is ``inconclusive``: each try costs one LP (18) and up to a few motion checks
+#: (~0.1 s on the periodic 6×6 lattice), and the periodic lattices needed 1–2 (docs/lp_sdp.md).
+SDP_FLEX_MAX_TRIES = 8
 
 # ──── Witness motions ─────────────────────────────────────────────────────────
 

@@ -311,11 +311,14 @@ class SDPSolve(SolveResult):
     w : (n_ss,) array or None
     t : float or None
         The backend's t (an upper bound on t* when the PSD constraint is restricted).
+    dual : (p, p) array or None
+        The multiplier Z ⪰ 0 of the LMI (symmetrised, unchecked).
     """
 
     backend_status: str
     w: np.ndarray | None
     t: float | None
+    dual: np.ndarray | None = None
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -349,6 +352,12 @@ class SDPResult(SolveResult):
         Cutting-plane bounds per iteration (empty for the other methods).
     repaired_theta : float
         Weight θ of the strictly positive f₀ mixed in to make f strict (0: none).
+    dual : (n_floppy, n_floppy) array or None
+        The LMI's multiplier Z ⪰ 0 with tr Z = 1 (negative eigenvalues clipped).  At a dual
+        optimum ⟨H_V(f), Z⟩ ≥ −t*·eᵀf/M for every proper self-stress f, so when t* < 0 its
+        range holds the floppy directions no self-stress blocks (`sdp.flex_directions`;
+        unchecked here: the caller re-checks by LP (19)).  From the cutting plane it is
+        P Z_p Pᵀ of the small SDP with the best bound.  None: the backend gave none.
     solver_stats : SolverStats or None
     residuals : dict
         Empty: t, max_eig and min_f are the recomputed checks.
@@ -365,3 +374,4 @@ class SDPResult(SolveResult):
     iterations: int
     history: tuple[tuple[float, float], ...]
     repaired_theta: float
+    dual: np.ndarray | None = None

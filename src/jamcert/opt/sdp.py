@@ -57,9 +57,12 @@ from ..tolerances import (
     SDP_CP_GAP_RTOL,
     SDP_CP_NEW_DIRECTION_TOL,
     SDP_DIRECT_MAX_N,
+    SDP_DUAL_RANK_RTOL,
     SDP_EIG_RTOL,
     SDP_F_NEG_TOL,
     SDP_F_STRICT_TOL,
+    SDP_FLEX_SAMPLES,
+    SDP_FLEX_SEED,
     SDP_REPAIR_THETA_ATOL,
     SDP_REPAIR_THETA_RTOL,
     SDP_S_RANK_RTOL,
@@ -80,8 +83,11 @@ from .solve import (
 __all__ = [
     "SDPResult",
     "SDPSolve",
+    "dual_point",
+    "flex_directions",
     "prestress_stability",
     "solve_sdp",
+    "stress_curvatures",
 ]
 
 #: The backend of LP (13) for the strictly positive start w₀, whatever the SDP backend:
@@ -203,6 +209,9 @@ def solve_sdp(S: np.ndarray, Gp: np.ndarray, *, solver: str,
     Returns
     -------
     SDPSolve
+        With ``dual`` the LMI's multiplier Z (p × p, symmetrised): the Lagrangian term is
+        ⟨Z, −Σ w_k Gp_k − t I⟩, so stationarity gives tr Z = 1 and
+        ⟨Gp_k, Z⟩ = (Sᵀ(y − ν e))_k with y ≥ 0 the multipliers of S w ≥ 0 and ν M = t*.
     """
     m, nss = S.shape
     p = Gp.shape[1]
@@ -210,7 +219,8 @@ def solve_sdp(S: np.ndarray, Gp: np.ndarray, *, solver: str,
     t = cp.Variable()
     Gmat = Gp.reshape(nss, p * p).T  # column k is vec(Gp_k)
     X = cp.reshape(Gmat @ w, (p, p), order="F")
-    cons = [S @ w >= 0, (np.ones(m) @ S) @ w == m, -X - t * np.eye(p) >> 0]
+    lmi = -X - t * np.eye(p) >> 0
+    cons = [S @ w >= 0, (np.ones(m) @ S) @ w == m, lmi]
     prob = cp.Problem(cp.Maximize(t), cons)
     backend_status, backend_msg, stats = solve_problem(prob, solver, options)
     status = map_status(solver, backend_status)
@@ -221,8 +231,85 @@ def solve_sdp(S: np.ndarray, Gp: np.ndarray, *, solver: str,
         status = "error"  # t ≤ −λ_max over a bounded set of w: an unbounded claim is wrong
     wv = None if w.value is None else np.asarray(w.value, dtype=float)
     tv = None if t.value is None else float(t.value)
+    Z = None if lmi.dual_value is None else np.asarray(lmi.dual_value, dtype=float).reshape(p, p)
     return SDPSolve(status=status, message=backend_msg, backend_status=backend_status, w=wv,
-                    t=tv, solver_stats=stats)
+                    t=tv, dual=None if Z is None else 0.5 * (Z + Z.T), solver_stats=stats)
+
+
+# --------------------------------------------------------------------------
+# The dual: floppy directions no self-stress blocks
+# --------------------------------------------------------------------------
+
+
+def dual_point(Z: np.ndarray | None) -> np.ndarray | None:
+    """The LMI multiplier as a dual point: symmetric, negative eigenvalues clipped, tr Z = 1.
+
+    Returns None for a missing Z or one with no positive eigenvalue (nothing to use).
+    """
+    if Z is None or not np.all(np.isfinite(Z)):
+        return None
+    lam, U = np.linalg.eigh(0.5 * (Z + Z.T))
+    lam = np.maximum(lam, 0.0)
+    if not lam.sum() > 0:
+        return None
+    return (U * (lam / lam.sum())) @ U.T
+
+
+def flex_directions(Z: np.ndarray | None, extra: np.ndarray | None = None, *,
+                    n_samples: int = SDP_FLEX_SAMPLES, seed: int = SDP_FLEX_SEED) -> tuple[np.ndarray, list]:
+    """Candidate first-order flexes x (floppy coordinates, Q̇ = V x) from the SDP's dual.
+
+    Section V.B of Donev et al. 2007: a second-order flex needs one Q̇ with
+    Q̇ᵀH(f)Q̇ > 0 for every self-stress f ≥ 0 (LP (18)/(19)).  When t* < 0 the dual Z
+    (`dual_point`) has ⟨H_V(f), Z⟩ > 0 for every such f: Z = Σ λ_i u_i u_iᵀ is a
+    *mixture* of directions that no stress blocks.  A rank-one Z is such a Q̇ itself; for
+    a larger rank the eigenvectors u_i need not be, so directions x = Z^{1/2} g with
+    Gaussian g (the randomised rounding of SDP relaxations, a fixed seed) are added.
+
+    Parameters
+    ----------
+    Z : (n, n) array or None
+        The dual point (tr Z = 1, Z ⪰ 0).
+    extra : (n, k) array, optional
+        Further candidates (e.g. top eigenvectors of H_V), first in the list.
+    n_samples : int
+        Random directions drawn when the rank of Z (eigenvalues above
+        SDP_DUAL_RANK_RTOL·λ_max) exceeds 1.
+    seed : int
+
+    Returns
+    -------
+    X : (n, K) array
+        Unit columns.
+    kinds : list of str
+        Per column: ``"hv_eigvec"``, ``"dual_eigvec"`` or ``"dual_sample"``.
+    """
+    cols, kinds = [], []
+    if extra is not None:
+        cols.append(np.asarray(extra, dtype=float))
+        kinds += ["hv_eigvec"] * cols[-1].shape[1]
+    if Z is not None:
+        lam, U = np.linalg.eigh(Z)
+        keep = lam > SDP_DUAL_RANK_RTOL * lam[-1]
+        lam, U = lam[keep][::-1], U[:, keep][:, ::-1]
+        cols.append(U)
+        kinds += ["dual_eigvec"] * U.shape[1]
+        if U.shape[1] > 1 and n_samples > 0:
+            g = np.random.default_rng(seed).standard_normal((U.shape[1], n_samples))
+            cols.append((U * np.sqrt(lam)) @ g)
+            kinds += ["dual_sample"] * n_samples
+    if not cols:
+        return np.zeros((0 if Z is None else Z.shape[0], 0)), []
+    X = np.hstack(cols)
+    return X / np.linalg.norm(X, axis=0), kinds
+
+
+def stress_curvatures(G: np.ndarray, X: np.ndarray) -> np.ndarray:
+    """g[k, j] = X[:, j]ᵀ G_k X[:, j]: the curvature of direction j under stress S[:, k].
+
+    For f = S w, X[:, j]ᵀ H_V(f) X[:, j] = (gᵀ w)_j (the objective of LP (19) on Q̇ = V x).
+    """
+    return np.einsum("kab,aj,bj->kj", np.asarray(G, dtype=float), X, X)
 
 
 # --------------------------------------------------------------------------
@@ -298,13 +385,14 @@ def prestress_stability(
     def finish(status: str, message: str, w: np.ndarray | None, t_upper: float | None,
                meth: str, iters: int = 0, history: tuple = (),
                last: SolverStats | None = None, w0: np.ndarray | None = None,
-               eps0: float | None = None, quiet: bool = False) -> SDPResult:
+               eps0: float | None = None, quiet: bool = False,
+               dual: np.ndarray | None = None) -> SDPResult:
         # statistics of the last backend solve, wall time of the whole call
         wall = time.perf_counter() - t_start
         stats = (solver_stats(solver if meth != "single" else "numpy", None, wall)
                  if last is None else dataclasses.replace(last, wall_time=wall))
         fields = {"message": message, "t_upper": t_upper, "method": meth, "iterations": iters,
-                  "history": history, "solver_stats": stats}
+                  "history": history, "solver_stats": stats, "dual": dual_point(dual)}
         if w is None:
             warn_if_inaccurate(status, message, stacklevel=3)
             return SDPResult(status=status, t=None, w=None, f=None, max_eig=None, min_f=None,
@@ -404,7 +492,7 @@ def prestress_stability(
             message += (f"; solver t={t_solver} vs recomputed {t_rec:.6g} "
                         f"(SDP_CP_GAP_RTOL={SDP_CP_GAP_RTOL:g})")
         return finish(status, message, w, t_solver, "direct", last=sol.solver_stats, w0=w0,
-                      eps0=eps0)
+                      eps0=eps0, dual=sol.dual)
 
     # ---- cutting plane / eigenvalue subspace ----------------------------------
     # P: orthonormal (n, p) subspace; GP[k] = G_k P is kept up to date so that
@@ -421,6 +509,7 @@ def prestress_stability(
     last = None
     it = 0
     quiet = False
+    dual = None  # P Z_p Pᵀ of the small SDP with the best (lowest) bound
     for it in range(1, max_iter + 1):
         Gp = np.einsum("ip,kiq->kpq", P, GP)  # Pᵀ G_k P
         Gp = 0.5 * (Gp + Gp.transpose(0, 2, 1))
@@ -429,6 +518,8 @@ def prestress_stability(
         if w_new is None or t_new is None:
             message += f"; small SDP failed at iteration {it} (status {st!r})"
             break
+        if t_new < t_up and sol.dual is not None:
+            dual = P @ sol.dual @ P.T
         t_up = min(t_up, t_new)
         w_new = _normalise(S, w_new)
         X = _combo(w_new, G)
@@ -467,4 +558,4 @@ def prestress_stability(
     else:
         message += f"; no convergence in {max_iter} iterations (gap {t_up - best_t:.3g})"
     return finish(status, message, best_w, t_up, "cutting_plane", it, tuple(history), last,
-                  w0=w0, eps0=eps0, quiet=quiet)
+                  w0=w0, eps0=eps0, quiet=quiet, dual=dual)
