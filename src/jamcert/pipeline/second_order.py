@@ -24,6 +24,7 @@ from ..tolerances import (
     HK_SHIFT_RTOL,
     HV_EIG_RTOL,
     PAPER_K,
+    SDP_FLEX_MAX_TRIES,
     SDP_STRESS_RESIDUAL_RTOL,
     STRESS_SIGN_RTOL,
 )
@@ -73,18 +74,19 @@ def prestress_sdp(backbone: Backbone, system, nulls: NullSpaceResult, f_lp, lmax
     """Several self-stresses: the pre-stress SDP (`jamcert.opt.sdp.prestress_stability`).
 
     t* > 0 with the returned f re-checked (H_V(f) negative definite by an eigenvalue
-    computation, f ≥ 0, ‖A f‖ small) ⇒ ``jammed``.  Otherwise the worst floppy mode of the
-    SDP's (or LP (13)'s, ``f_lp``) stress is tried as a witness, else ``inconclusive``.
+    computation, f ≥ 0, ‖A f‖ small) ⇒ ``jammed``.  Otherwise `sdp_flex` looks for a
+    second-order flex among the directions of the SDP's dual and the top eigenvectors of
+    H_V, else ``inconclusive`` with the best candidate's numbers in ``checks["sdp_flex"]``.
     """
     from ..opt import sdp
 
     S, V = nulls.S, nulls.V
     with clock("sdp"):
-        G = [projected_stress(V, system.stress_matrix(S[:, q])) for q in range(S.shape[1])]
+        G = np.stack([projected_stress(V, system.stress_matrix(S[:, q])) for q in range(S.shape[1])])
         res = sdp.prestress_stability(S, G, solver=solver)
         record = {"status": res.status, "t": res.t, "message": res.message}
         checks = {"sdp": record}
-        if not (res.t is not None and res.t > 0) and solver != "scs":
+        if (res.t is None or res.status not in ("optimal", "infeasible")) and solver != "scs":
             # Clarabel can stop with a solver error on these SDPs; SCS is the measured fallback
             alt = sdp.prestress_stability(S, G, solver="scs")
             checks["sdp_fallback_scs"] = {"status": alt.status, "t": alt.t, "message": alt.message}
@@ -100,19 +102,105 @@ def prestress_sdp(backbone: Backbone, system, nulls: NullSpaceResult, f_lp, lmax
             return Outcome("jammed", 2, "numerical", "the pre-stress SDP found a self-stress making H_V "
                            "negative definite (re-checked by an eigenvalue computation)", f=f,
                            max_eig=lmax, checks=checks)
-    # no self-stress blocks every floppy mode: try to unjam along the worst one
-    f_try = f_lp if res.f is None else np.asarray(res.f, dtype=float)
-    Hf = system.stress_matrix(f_try)
-    w, X = np.linalg.eigh(projected_stress(V, Hf))
-    if w[-1] > eig_tol(Hf):
-        found = second_order_witness(backbone, system, f_try, V @ X[:, -1], float(w[-1]),
-                                     solver=solver, clock=clock)
-        if found.verdict == "not_jammed":
-            return preceded_by(checks, found)
-        checks.update(found.checks)
+    found = sdp_flex(backbone, system, nulls, G, res, f_lp, solver=solver, clock=clock)
+    if found.verdict == "not_jammed":
+        return preceded_by(checks, found)
     return inconclusive(2, f"several self-stresses and neither the LP (13) stress (max eig H_V = "
                            f"{lmax_lp:.3g}) nor the SDP ({res.status}, t = {res.t}) blocks every "
-                           "floppy mode", checks, f=f_lp, max_eig=lmax_lp)
+                           f"floppy mode, and {found.reason}", {**checks, **found.checks},
+                        f=f_lp, max_eig=lmax_lp)
+
+
+def sdp_flex(backbone: Backbone, system, nulls: NullSpaceResult, G, res, f_lp, *, solver,
+             clock) -> Outcome:
+    """Search a second-order flex Q̇ = V x when no self-stress blocks every floppy mode.
+
+    Candidates (`jamcert.opt.sdp.flex_directions`): the top eigenvectors of H_V for the
+    SDP's and LP (13)'s stresses, the range of the SDP's dual Z and random directions in
+    it.  Each is screened by its least curvature over the self-stresses met so far,
+    min_f xᵀH_V(f)x with mean force 1 (an upper bound on LP (19)'s ε*: a candidate some
+    known stress blocks cannot be a strict flex); the best unscreened-out one gets LP (18)
+    and a motion check (`second_order_witness`), and LP (18)'s dual — the stress that
+    blocks it most — joins the screen.  At most SDP_FLEX_MAX_TRIES candidates are tried.
+
+    The dual Z is re-checked first: LP (19) on the mixed curvatures ⟨VᵀH_cV, Z⟩ gives
+    ε(Z) = min_f ⟨H_V(f), Z⟩; ε(Z) > 0 shows no self-stress blocks every floppy mode
+    (``checks["sdp_flex"]["dual_epsilon"]``).
+
+    Returns
+    -------
+    Outcome
+        ``not_jammed`` (order 2, witness), or ``inconclusive`` with ``checks["sdp_flex"]``:
+        the number of candidates and tries, and per try its kind, H_V curvature, screen and
+        LP (18) ε; the witness record of the best try is ``checks["witness"]``.
+    """
+    from ..opt import lp, sdp
+
+    S, V = nulls.S, nulls.V
+    m = S.shape[0]
+    stresses = [np.asarray(f, dtype=float) for f in (res.f, f_lp) if f is not None]
+    f_ref = stresses[0]  # the SDP's stress when it gave one: its H_V is the best found
+    extra, hv, tops = [], [], []
+    for f in stresses:
+        Hf = system.stress_matrix(f)
+        hv.append(projected_stress(V, Hf))
+        w, X = np.linalg.eigh(hv[-1])
+        tops.append(float(w[-1]))
+        extra.append(X[:, -2:][:, w[-2:] > eig_tol(Hf)][:, ::-1])
+    lmax = tops[0]
+    X, kinds = sdp.flex_directions(res.dual, np.hstack(extra))
+    record = {"n_candidates": len(kinds), "dual_rank": kinds.count("dual_eigvec"), "tries": []}
+    checks = {"sdp_flex": record}
+    if not kinds:
+        return inconclusive(2, "no candidate flex direction (no dual, no positive curvature)", checks)
+    if res.dual is not None:
+        with clock("lp18"):
+            dual = lp.second_order_flex(system.A, np.einsum("kab,ab->k", sdp_contact_forms(system, V),
+                                                            res.dual), solver=solver)
+        record["dual_epsilon"] = dual.epsilon
+    g = sdp.stress_curvatures(G, X)  # (n_ss, K): curvature of each candidate per basis stress
+    screen = [np.linalg.lstsq(S, f * (m / f.sum()), rcond=None)[0] for f in stresses]
+    zero = eig_tol(system.stress_matrix(f_ref))
+    tried = np.zeros(len(kinds), dtype=bool)
+    best, best_eps = None, -np.inf
+    for _ in range(SDP_FLEX_MAX_TRIES):
+        score = np.min(np.stack(screen) @ g, axis=0) / m
+        score[tried] = -np.inf
+        j = int(np.argmax(score))
+        if not score[j] > -zero:
+            break  # every candidate left is blocked by a known self-stress
+        tried[j] = True
+        qdot = V @ X[:, j]
+        curv = float(X[:, j] @ hv[0] @ X[:, j])
+        with clock("lp18"):
+            flex = lp.second_order_flex(system.A, system.quadratic_forms(qdot), solver=solver)
+        found = second_order_witness(backbone, system, f_ref, qdot, lmax, solver=solver, clock=clock,
+                                     flex=flex)
+        record["tries"].append({"kind": kinds[j], "index": j, "hv_curvature": curv,
+                                "screen": float(score[j]), "lp18_epsilon": flex.epsilon,
+                                "lp18_status": flex.status})
+        if found.verdict == "not_jammed":
+            return Outcome("not_jammed", 2, "witness", f"no self-stress blocks every floppy mode "
+                           f"(SDP t = {res.t:.3g}); a {kinds[j].replace('_', ' ')} of the search "
+                           f"(try {len(record['tries'])}) is a second-order flex (LP 18, epsilon = "
+                           f"{flex.epsilon:.3g}) checked by moving the particles", f=found.f,
+                           motion=found.motion, max_eig=lmax, checks={**checks, **found.checks})
+        eps = -np.inf if flex.epsilon is None else flex.epsilon
+        if best is None or eps > best_eps:
+            best, best_eps = found, eps
+        if flex.f is not None and flex.f.sum() > 0:
+            screen.append(np.linalg.lstsq(S, flex.f * (m / flex.f.sum()), rcond=None)[0])
+    n = len(record["tries"])
+    why = (f"none of {n} candidate flexes tried (of {len(kinds)}) passed: {best.reason}" if best is not None
+           else f"every one of the {len(kinds)} candidate flexes is blocked by a known self-stress")
+    return inconclusive(2, why, {**checks, **({} if best is None else best.checks)})
+
+
+def sdp_contact_forms(system, V) -> np.ndarray:
+    """Vᵀ H_c V for every contact c, (M, n, n): ⟨Vᵀ H_c V, Z⟩ is contact c's mixed curvature."""
+    idx = np.maximum(system.index, 0)
+    rows = np.where((system.index >= 0)[:, :, None], V[idx], 0.0)  # (M, K, n)
+    return np.einsum("cka,ckl,clb->cab", rows, system.blocks, rows)
 
 
 def hk_test(backbone: Backbone, system, nulls: NullSpaceResult, f, *, solver, clock) -> Outcome:
@@ -166,10 +254,11 @@ def spheres_only(packing) -> bool:
     return bool(np.all(np.isin(packing.shapes[mob], (Shape.DISK, Shape.SPHERE))))
 
 
-def second_order_witness(backbone: Backbone, system, f, qdot, lmax, *, solver, clock):
+def second_order_witness(backbone: Backbone, system, f, qdot, lmax, *, solver, clock, flex=None):
     """Extend a positive-curvature floppy mode q̇ to an unjamming motion and check it.
 
-    LP (18) gives q̈ when a strict second-order flex exists.  For disks/spheres every
+    LP (18) gives q̈ when a strict second-order flex exists (``flex``: its result, when the
+    caller has solved it already).  For disks/spheres every
     H_c ⪰ 0 (Section V.B.2), so q̈ = 0 is tried too: the contacts then either open at
     second order or are carried rigidly, which the motion check accepts.
 
@@ -181,8 +270,10 @@ def second_order_witness(backbone: Backbone, system, f, qdot, lmax, *, solver, c
     """
     from ..opt import lp
 
-    with clock("lp18"):
-        res = lp.second_order_flex(system.A, system.quadratic_forms(qdot), solver=solver)
+    res = flex
+    if res is None:
+        with clock("lp18"):
+            res = lp.second_order_flex(system.A, system.quadratic_forms(qdot), solver=solver)
     checks = {"lp18": {"status": res.status, "epsilon": res.epsilon, "message": res.message}}
     tries = []
     if res.found and res.qdd is not None:
