@@ -26,7 +26,7 @@ from .packing import Packing
 
 __all__ = [
     "SCENES", "Scene", "disk_among_three", "ellipse_among_four", "ellipsoid_among_six", "fig5",
-    "fig5_flexible", "fig5_point", "lattice_critical_ratio", "normal_feet",
+    "fig5_flexible", "fig5_point", "lattice_critical_ratio", "normal_feet", "periodic_rectangular_lattice",
     "rattler_in_cage", "rectangular_lattice", "scene", "sphere_among_four",
     "square_lattice_disks", "tangent_center", "three_contacts_nonconcurrent",
     "triangular_lattice_disks",
@@ -397,7 +397,7 @@ def disk_among_three(radius=1.0):
                    contacts=[(0, 1), (0, 2), (0, 3)])
 
 
-def rectangular_lattice(nx=6, ny=6, alpha=2.0, r=1.0):
+def rectangular_lattice(nx=6, ny=6, alpha=2.0, r=1.0, periodic=False):
     """The rectangular lattice of ellipses with a frozen boundary ring (Fig. 17, App. A).
 
     Source: Appendix A and Fig. 17 of Donev et al. 2007: the affine stretch by α along x
@@ -417,6 +417,13 @@ def rectangular_lattice(nx=6, ny=6, alpha=2.0, r=1.0):
 
     Expected verdict: ``jammed`` at order 2.
 
+    With ``periodic=True`` the same ellipses fill the periodic box 2αr·nx × 2r·ny, nothing
+    is frozen and every ellipse has Z = 4 (the contacts across the box use the images
+    ±1 along x or y).  Rows can then slide along x and columns along y (rigid chains
+    carry their tip or flat contacts along); the uniform chain stresses are strict, so no
+    first-order flex exists, but the slides open the contacts they shear at second
+    order: see :func:`periodic_rectangular_lattice`.
+
     Parameters
     ----------
     nx, ny : int
@@ -425,6 +432,8 @@ def rectangular_lattice(nx=6, ny=6, alpha=2.0, r=1.0):
         Aspect ratio α > 1.
     r : float
         Short semiaxis.
+    periodic : bool
+        A periodic box and nothing frozen instead of the frozen ring.
 
     Returns
     -------
@@ -438,6 +447,14 @@ def rectangular_lattice(nx=6, ny=6, alpha=2.0, r=1.0):
     ii, jj = np.meshgrid(np.arange(nx), np.arange(ny), indexing="ij")
     ii, jj = ii.ravel(), jj.ravel()
     centers = np.column_stack([2 * alpha * r * ii, 2 * r * jj]).astype(float)
+    semi = np.tile([alpha * r, r], (nx * ny, 1))
+    if periodic:
+        # neighbour (i + 1, j) and (i, j + 1), wrapped, with the image of the wrap
+        contacts = [c for i in range(nx) for j in range(ny) for c in (
+            (i * ny + j, ((i + 1) % nx) * ny + j, (int(i + 1 == nx), 0)),
+            (i * ny + j, i * ny + (j + 1) % ny, (0, int(j + 1 == ny))))]
+        return Packing(dim=2, centers=centers, semiaxes=semi, orientations=np.zeros(nx * ny),
+                       box=np.diag([2 * alpha * r * nx, 2 * r * ny]), contacts=contacts)
     frozen = (ii == 0) | (ii == nx - 1) | (jj == 0) | (jj == ny - 1)
     contacts = []
     for i in range(nx):
@@ -447,8 +464,40 @@ def rectangular_lattice(nx=6, ny=6, alpha=2.0, r=1.0):
                 contacts.append((k, k + ny))
             if j + 1 < ny and not (frozen[k] and frozen[k + 1]):
                 contacts.append((k, k + 1))
-    return Packing(dim=2, centers=centers, semiaxes=np.tile([alpha * r, r], (nx * ny, 1)),
-                   orientations=np.zeros(nx * ny), frozen=frozen, contacts=contacts)
+    return Packing(dim=2, centers=centers, semiaxes=semi, orientations=np.zeros(nx * ny),
+                   frozen=frozen, contacts=contacts)
+
+
+def periodic_rectangular_lattice(nx=6, ny=6, alpha=1.5, r=1.0):
+    """The rectangular lattice of ellipses in a periodic box, nothing frozen: not jammed.
+
+    Source: the lattice of Appendix A / Fig. 17 of Donev et al. 2007
+    (:func:`rectangular_lattice` with ``periodic=True``).  N_f = 3·nx·ny − 2 (the global
+    translation is pinned), M = 2·nx·ny, N_stresses = nx + ny (one per row and column
+    chain), N_floppy = nx·ny + nx + ny − 2 (the rotations and the row and column slides).
+    Several self-stresses and none blocks every floppy mode (the pre-stress SDP has t* < 0:
+    −1.18 for the defaults): the tip stresses of the rows cannot block the sliding of the
+    rows against each other, whose flat contacts open at second order.  Whether a single
+    Q̇ opens every contact is the question of LP (18): directions from the SDP's dual give
+    one (docs/lp_sdp.md).
+
+    Expected verdict: ``not_jammed`` at order 2 (the strict uniform chain stress excludes a
+    first-order flex).
+
+    Parameters
+    ----------
+    nx, ny : int
+        Ellipses per row and per column, ≥ 3.
+    alpha : float
+        Aspect ratio α > 1.
+    r : float
+        Short semiaxis.
+
+    Returns
+    -------
+    Packing
+    """
+    return rectangular_lattice(nx, ny, alpha, r, periodic=True)
 
 
 def lattice_critical_ratio(nx, ny, alpha):
