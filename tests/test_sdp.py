@@ -315,3 +315,66 @@ def test_no_floppy_modes():
     assert res.t == np.inf and res.f.min() > 0 and res.f.sum() == pytest.approx(3.0)
     res1 = prestress_stability(-np.ones((3, 1)), [np.zeros((0, 0))])
     assert res1.t == np.inf and res1.f == pytest.approx(np.ones(3))
+
+
+# --------------------------------------------------------------------------
+# The dual Z of the LMI (issue 10, item 3)
+# --------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("method", ["direct", "cutting_plane"])
+def test_dual_bounds_every_proper_stress(method):
+    # weak duality, checked on stresses the solver never saw: for every w with S w ≥ 0 and
+    # eᵀS w = M, ⟨Σ w_k G_k, Z⟩ ≥ −t* (t* ≤ 0 here, so no stress blocks Z)
+    n, nss, m = 12, 3, 8
+    S, G = unstable_instance(n, nss, m, seed=4)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        res = prestress_stability(S, G, method=method, block=4, max_subspace=12)
+    Z = res.dual
+    assert Z is not None
+    assert np.trace(Z) == pytest.approx(1.0, abs=1e-12)
+    assert np.linalg.eigvalsh(Z)[0] >= -1e-14
+    assert np.allclose(Z, Z.T, atol=0.0)
+    rng = np.random.default_rng(5)
+    for _ in range(50):
+        w = rng.random(nss)
+        w *= m / (S @ w).sum()
+        lhs = float(np.sum(np.tensordot(w, G, 1) * Z))
+        assert lhs >= -res.t_upper - 1e-5 * max(1.0, abs(res.t_upper))
+
+
+def test_rank_one_dual_is_the_flex():
+    # every stress opens u (G_k u = c_k u, c_k > 0) and closes its complement: t* < 0,
+    # and the dual concentrates on u, which flex_directions returns first, without samples
+    rng = np.random.default_rng(7)
+    n, nss = 6, 3
+    u = rng.standard_normal(n)
+    u /= np.linalg.norm(u)
+    P = np.outer(u, u)
+    G = np.stack([c * P - (np.eye(n) - P) for c in (0.5, 1.0, 2.0)])
+    S = np.eye(nss)  # proper stresses are w ≥ 0: each one opens u
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        res = prestress_stability(S, G, method="direct")
+    assert res.t < 0
+    X, kinds = sdp.flex_directions(res.dual)
+    assert kinds == ["dual_eigvec"]
+    assert abs(X[:, 0] @ u) == pytest.approx(1.0, abs=1e-6)
+    # and its curvature under each basis stress is c_k
+    assert sdp.stress_curvatures(G, X)[:, 0] == pytest.approx([0.5, 1.0, 2.0], abs=1e-5)
+
+
+def test_flex_directions_samples_a_larger_range_deterministically():
+    rng = np.random.default_rng(8)
+    Q = random_orthogonal(5, rng)
+    Z = Q @ np.diag([0.0, 0.0, 0.2, 0.3, 0.5]) @ Q.T
+    X1, k1 = sdp.flex_directions(Z, Q[:, :1], n_samples=10)
+    X2, _ = sdp.flex_directions(Z, Q[:, :1], n_samples=10)
+    assert k1 == ["hv_eigvec"] + ["dual_eigvec"] * 3 + ["dual_sample"] * 10
+    assert np.array_equal(X1, X2)  # one seed: the same candidates on every run
+    assert np.linalg.norm(X1, axis=0) == pytest.approx(np.ones(14))
+    # the samples lie in the range of Z
+    inside = Q[:, 2:] @ (Q[:, 2:].T @ X1[:, 4:])
+    assert np.abs(inside - X1[:, 4:]).max() < 1e-12
+    assert sdp.dual_point(-np.eye(3)) is None and sdp.dual_point(None) is None
