@@ -172,9 +172,10 @@ def test_sparse_route_agrees_with_dense(certificates, name, monkeypatch):
     assert cert.checks.get("null_spaces", {}).get("route", "sparse").startswith("sparse")
     if ref.verdict == "inconclusive":
         return
-    if ref.order == 2 and ref.n_stresses > 1 and ref.verdict == "jammed":
-        # the sparse route runs no SDP: it may only fail to decide, never contradict
-        assert cert.verdict in ("jammed", "inconclusive"), cert.reason
+    if ref.order == 2 and ref.n_stresses > 1:
+        # the sparse route runs no SDP (nor its dual's flex search): it may only fail to
+        # decide, never contradict
+        assert cert.verdict in (ref.verdict, "inconclusive"), cert.reason
         return
     assert (cert.verdict, cert.order) == (ref.verdict, ref.order), cert.reason
     assert cert.n_stresses == ref.n_stresses

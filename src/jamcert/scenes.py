@@ -787,6 +787,9 @@ SCENES: dict[str, Scene] = {
     "rectangular_lattice": Scene(rectangular_lattice, "jammed", 2,
                                  "Fig. 17 / App. A: 6x6 rectangular lattice of ellipses "
                                  "(alpha=2), boundary frozen, Z=4"),
+    "periodic_rectangular_lattice": Scene(periodic_rectangular_lattice, "not_jammed", 2,
+                                          "periodic 6x6 rectangular lattice of ellipses (alpha=1.5), "
+                                          "nothing frozen: rows and columns slide"),
     "ellipse_among_four": Scene(ellipse_among_four, "jammed", 2,
                                 "App. A: ellipse among 4 fixed ones, 2 flat + 2 curved contacts"),
     "rattler_in_cage": Scene(rattler_in_cage, "not_jammed", 1,
