@@ -184,23 +184,6 @@ def outcome(cert):
     return cert.verdict, cert.order, cert.evidence
 
 
-#: Findings of this harness outside pipeline/first_order.py (docs/stability.md), each kept
-#: as a strict xfail below: scene kind → (copy label containing, reason fragment).  A
-#: rigidly rotated periodic square lattice has a degenerate H_V (all eigenvalues equal);
-#: its eigenvectors are then arbitrary mixtures of sliding rows and columns, one contact
-#: opens like 3e-10 t² (below the float resolution of ζ at the smallest checked t) and the
-#: 3-digit rounding adds a first-order closing term: no candidate passes the motion check.
-KNOWN_FLIPS = {"square_lattice_disks": ("moved", "several self-stresses")}
-
-
-def known_flip(name, label, cert):
-    kind = name.split("[")[0]
-    if kind not in KNOWN_FLIPS or cert.verdict != "inconclusive":
-        return False
-    where, why = KNOWN_FLIPS[kind]
-    return where in label.replace("rotated", "moved") and why in cert.reason
-
-
 def check_scene(name, seed, wide=False):
     build, verdict, order = ALL[name]
     base = build()
@@ -209,18 +192,13 @@ def check_scene(name, seed, wide=False):
         f"{name}: expected {verdict} order {order} by construction, got {cert.verdict} "
         f"order {cert.order}: {cert.reason} ({COUNTS})")
     reps = copies(base, seed, wide)
-    known = []
     for k, (label, p) in enumerate(reps, 1):
         other = certify(p)
-        if outcome(other) != outcome(cert) and known_flip(name, label, other):
-            known.append(label)
-            continue
         assert outcome(other) == outcome(cert), (
             f"{name}, copy {k}/{len(reps)} ({label}): {outcome(other)} instead of {outcome(cert)}: "
             f"{other.reason} ({COUNTS})")
-    note = f"; known finding (xfail below) on: {', '.join(known)}" if known else ""
-    print(f"\nstability {name}: {verdict} order {order}, 1 scene + {len(reps) - len(known)} of "
-          f"{len(reps)} copies agree{note} ({COUNTS})")
+    print(f"\nstability {name}: {verdict} order {order}, 1 scene + {len(reps)} of "
+          f"{len(reps)} copies agree ({COUNTS})")
 
 
 @pytest.mark.parametrize("name", list(ALL))
@@ -234,11 +212,12 @@ def test_verdict_survives_wider_sweep(name):
     check_scene(name, seed=7 + sum(map(ord, name)), wide=True)
 
 
-@pytest.mark.xfail(strict=True, reason="finding (docs/stability.md): the witness of a rotated periodic "
-                   "square lattice fails (pipeline/second_order.py, pipeline/witness.py: issue 10 items 2-3)")
 @pytest.mark.parametrize("n, beta", [(2, 0.3), (3, 1.0)])
 def test_rotated_square_lattice_keeps_its_witness(n, beta):
-    """The square lattice rotated rigidly by β (box included) is still not jammed."""
+    """The square lattice rotated rigidly by β (box included) is still not jammed.  The
+    harness's first finding: H_V is degenerate, its eigenvectors are arbitrary mixtures of
+    sliding rows and columns and none passed the motion check; the flex search over the
+    SDP's dual (pipeline/second_order.py, issue 10 item 3) finds a witness."""
     p = square_lattice_disks(n)
     R = np.array([[np.cos(beta), -np.sin(beta)], [np.sin(beta), np.cos(beta)]])
     q = p.replace(centers=p.centers @ R.T, orientations=p.orientations + beta, box=p.box @ R.T)
