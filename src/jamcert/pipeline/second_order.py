@@ -20,6 +20,7 @@ from ..rigidity.spectral import (
     smallest_eigs_shift_invert,
 )
 from ..tolerances import (
+    DECISION_BAND,
     HK_FLOPPY_RTOL,
     HK_SHIFT_RTOL,
     HV_EIG_RTOL,
@@ -28,6 +29,7 @@ from ..tolerances import (
     SDP_STRESS_RESIDUAL_RTOL,
     STRESS_SIGN_RTOL,
 )
+from .margins import sign_class
 from .stages import Backbone, NullSpaceResult, Outcome, inconclusive, preceded_by
 from .witness import find_witness
 
@@ -53,18 +55,25 @@ def hv_test(backbone: Backbone, system, nulls: NullSpaceResult, f, *, solver, cl
     tol = eig_tol(H)
     lmax = float(w[-1])
     checks = {"H_V": {"max_eig": lmax, "min_eig": float(w[0]), "zero_tol": tol}}
-    if lmax < -tol:
+    # the margins rule: "negative definite" needs lmax beyond DECISION_BAND·tol
+    sign = sign_class(lmax, tol)
+    if sign == "negative":
         return Outcome("jammed", 2, "numerical", "H_V = V^T H(f) V is negative definite for a strict "
                        "self-stress (pre-stress stable)", f=f, max_eig=lmax, checks=checks)
     if nulls.n_stresses > 1:
         return preceded_by(checks, prestress_sdp(backbone, system, nulls, f, lmax, solver=solver,
                                                  clock=clock))
-    if lmax > tol:
+    if lmax > 0 and sign != "zero":
+        # a motion proves itself: an undecided positive eigenvalue may still give a witness
         found = second_order_witness(backbone, system, f, V @ X[:, -1], lmax, solver=solver, clock=clock)
         if found.verdict == "not_jammed":
             return preceded_by(checks, found)
         return preceded_by(checks, inconclusive(2, f"H_V has a positive eigenvalue {lmax:.3g}, but "
                                                 f"{found.reason}", found.checks, f=f, max_eig=lmax))
+    if sign is None:
+        return inconclusive(2, f"the largest eigenvalue of H_V ({lmax:.3g}) is within a factor "
+                               f"{DECISION_BAND:g} of its zero tolerance {tol:.2g}: rounding, not the "
+                               "packing, would decide its sign", checks, f=f, max_eig=lmax)
     return inconclusive(2, f"the largest eigenvalue of H_V is zero within tolerance ({lmax:.3g}, "
                            f"tol {tol:.2g}): third-order terms would decide", checks, f=f, max_eig=lmax)
 
@@ -98,7 +107,8 @@ def prestress_sdp(backbone: Backbone, system, nulls: NullSpaceResult, f_lp, lmax
         lmax = float(np.linalg.eigvalsh(projected_stress(V, Hf))[-1])
         af = float(np.linalg.norm(system.A @ f) / (np.linalg.norm(f) * nulls.sigma_max))
         record.update({"recomputed_max_eig": lmax, "min_f": float(f.min()), "rel_residual_Af": af})
-        if lmax < -eig_tol(Hf) and f.min() >= -STRESS_SIGN_RTOL * f.max() and af < SDP_STRESS_RESIDUAL_RTOL:
+        if (sign_class(lmax, eig_tol(Hf)) == "negative" and f.min() >= -STRESS_SIGN_RTOL * f.max()
+                and af < SDP_STRESS_RESIDUAL_RTOL):
             return Outcome("jammed", 2, "numerical", "the pre-stress SDP found a self-stress making H_V "
                            "negative definite (re-checked by an eigenvalue computation)", f=f,
                            max_eig=lmax, checks=checks)
@@ -223,7 +233,7 @@ def hk_test(backbone: Backbone, system, nulls: NullSpaceResult, f, *, solver, cl
     tol = HV_EIG_RTOL * hmax
     record = {"k": k_eig, "n_negative_ldl": neg, "smallest_eigs": w.tolist(), "zero_tol": tol}
     checks = {"H_k": record}
-    if neg == 0 and lmin > tol:
+    if neg == 0 and sign_class(lmin, tol) == "positive":
         return Outcome("jammed", 2, "numerical", f"H_k = k A A^T - H(f) is positive definite "
                        f"(k = {k_eig:.3g}, lambda_min = {lmin:.3g}; LDL^T inertia 0 negative)", f=f,
                        checks=checks)
