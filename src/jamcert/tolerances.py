@@ -15,6 +15,18 @@ SHAPE_RTOL = 1e-14
 #: Quaternions whose norm differs from 1 by more than this are normalised with a warning.
 QUATERNION_NORM_TOL = 1e-12
 
+#: A file's quaternion whose norm differs from 1 by more than this is refused, not
+#: normalised: rounding (float32 files: 1e-7; six printed digits: 1e-6) stays far below,
+#: while another convention (Euler angles, an axis times an angle) is far above.
+QUATERNION_NOT_UNIT_TOL = 1e-3
+
+#: A periodic packing's centre is kept exactly as stored while its fractional coordinates
+#: lie within this many cells of [0, 1): particles moved by a snap or a witness drift out
+#: of the cell, the analysis uses images of the stored centres exactly, and a file written
+#: by jamcert must read back bit for bit.  Further out (an unwrapping MD code, or a box
+#: that does not match the centres) it is wrapped into the cell with a warning.
+CELL_DRIFT_MAX = 1.0
+
 # ──── Contacts ────────────────────────────────────────────────────────────────
 
 #: Default contact tolerance on ζ.  Canonical scenes built exactly have |ζ| ~ 1e-15;
