@@ -378,6 +378,7 @@ def _read_npz(path) -> PackingFile:
                                         f"(got {arr.dtype} of shape {arr.shape})")
         if len(ij) != len(img):
             raise _fail(path, "contacts_image", f"has {len(img)} rows, contacts_ij {len(ij)}")
-        out["contacts"] = [(int(a), int(b), tuple(int(v) for v in n)) for (a, b), n in zip(ij, img, strict=True)]
+        out["contacts"] = [(int(a), int(b), tuple(int(v) for v in n))
+                           for (a, b), n in zip(ij, img, strict=True)]
     pf = _file_from_dict(out, path)
     return pf._replace(extra=_unknown(path, data, _NPZ_FIELDS))
