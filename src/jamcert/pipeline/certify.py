@@ -30,7 +30,14 @@ from ..packing import Packing
 from ..rigidity.assembly import RigidSystem, assemble
 from ..tolerances import DEFAULT_CONTACT_TOL, DENSE_DOF_LIMIT, MAX_RATTLER_RESTARTS, SPARSE_FIRST_DOF
 from .certificate import Certificate
-from .first_order import find_null_spaces, find_self_stress, first_order_flex, idle_particles, rattler_flex
+from .first_order import (
+    find_null_spaces,
+    find_self_stress,
+    first_order_flex,
+    idle_particles,
+    only_trivial_motions,
+    rattler_flex,
+)
 from .rigorous import attach_proof
 from .second_order import hk_test, hv_test
 from .stages import (
@@ -154,6 +161,8 @@ def analyse(backbone: Backbone, *, solver, rank_rtol, rigorous, k, clock, proof_
                                               "no mobile particle: every particle is frozen"))
         # every mobile particle is a rattler: show that one of them can move
         return Analysis(*rattler_flex(backbone, solver=solver, clock=clock))
+    if backbone.dof.n_dof == 0:
+        return Analysis(backbone, only_trivial_motions())
     with clock("assembly"):
         system = assemble(backbone.packing, backbone.contacts, backbone.dof)
     nf, m = system.A.shape

@@ -166,18 +166,31 @@ def first_order_flex(backbone: Backbone, system, reason, *, solver, clock) -> Ou
     from ..opt import lp
 
     A = system.A
-    res = lp.flex_strict_on_set(A, np.ones(A.shape[1], dtype=bool), solver=solver)
-    checks = {"lp14": {"status": res.status, "epsilon": res.epsilon, "message": res.message}}
-    if res.q is not None and res.found:
+    if A.shape[1] == 0:  # no contacts (e.g. rattlers kept): every motion is a strict flex
+        q, checks = np.eye(A.shape[0])[0], {}
+    else:
+        res = lp.flex_strict_on_set(A, np.ones(A.shape[1], dtype=bool), solver=solver)
+        checks = {"lp14": {"status": res.status, "epsilon": res.epsilon, "message": res.message}}
+        q = res.q if res.found else None
+    if q is not None:
         motion, checks["witness"] = find_witness(backbone.packing, backbone.dof, backbone.contacts,
-                                                 system, res.q, clock=clock)
+                                                 system, q, clock=clock)
         if motion is not None:
-            return Outcome("not_jammed", 1, "witness", reason + "; a strict first-order flex (LP 14) "
+            how = "LP 14" if A.shape[1] else "any motion: nothing touches"
+            return Outcome("not_jammed", 1, "witness", reason + f"; a strict first-order flex ({how}) "
                            "was checked by moving the particles", motion=motion, checks=checks)
         why = "the LP (14) flex failed the motion check"
     else:
         why = f"LP (14) found no strict flex ({res.status}: {res.message})"
     return inconclusive(1, reason + f", but {why}", checks)
+
+
+def only_trivial_motions() -> Outcome:
+    """``jammed`` at first order for a packing with no degree of freedom left: a periodic
+    packing whose one mobile particle is pinned moves only by global translations, which
+    are trivial (docs/architecture.md, "Degrees of freedom")."""
+    return Outcome("jammed", 1, "numerical", "no degree of freedom left: the only motions are "
+                   "global translations of the periodic packing (trivial)")
 
 
 def rattler_flex(backbone: Backbone, *, solver, clock):
@@ -199,6 +212,8 @@ def rattler_flex(backbone: Backbone, *, solver, clock):
     frozen[i] = False
     single = backbone.packing.replace(frozen=frozen)
     dof = dof_model(single)
+    if dof.n_dof == 0:  # the one particle of a periodic packing
+        return backbone, only_trivial_motions()
     sub = net.select((net.i == i) | (net.j == i))
     system = assemble(single, sub, dof)
     if sub.m == 0:

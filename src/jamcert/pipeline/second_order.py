@@ -77,24 +77,28 @@ def prestress_sdp(backbone: Backbone, system, nulls: NullSpaceResult, f_lp, lmax
     SDP's (or LP (13)'s, ``f_lp``) stress is tried as a witness, else ``inconclusive``.
     """
     from ..opt import sdp
+    from ..opt.solve import SDP_SOLVERS
 
     S, V = nulls.S, nulls.V
+    # an LP-only backend cannot take the SDP: Clarabel does, and the route says so
+    sdp_solver = solver if solver in SDP_SOLVERS else "clarabel"
     with clock("sdp"):
         G = [projected_stress(V, system.stress_matrix(S[:, q])) for q in range(S.shape[1])]
-        res = sdp.prestress_stability(S, G, solver=solver)
+        res = sdp.prestress_stability(S, G, solver=sdp_solver)
         record = {"status": res.status, "t": res.t, "message": res.message}
-        checks = {"sdp": record}
-        if not (res.t is not None and res.t > 0) and solver != "scs":
+        checks = {"sdp": record, "route": {"lp": solver, "sdp": sdp_solver}}
+        if not (res.t is not None and res.t > 0) and sdp_solver != "scs":
             # Clarabel can stop with a solver error on these SDPs; SCS is the measured fallback
             alt = sdp.prestress_stability(S, G, solver="scs")
             checks["sdp_fallback_scs"] = {"status": alt.status, "t": alt.t, "message": alt.message}
             if alt.t is not None and (res.t is None or alt.t > res.t):
                 res = alt
+                checks["route"]["sdp"] = "scs"
     if res.f is not None and res.t is not None and res.t > 0:
         f = np.asarray(res.f, dtype=float)
         Hf = system.stress_matrix(f)
         lmax = float(np.linalg.eigvalsh(projected_stress(V, Hf))[-1])
-        af = float(np.linalg.norm(system.A @ f) / (np.linalg.norm(f) * nulls.sigma_max))
+        af = float(np.linalg.norm(system.A @ f) / (np.linalg.norm(f) * max(nulls.sigma_max, 1e-300)))
         record.update({"recomputed_max_eig": lmax, "min_f": float(f.min()), "rel_residual_Af": af})
         if lmax < -eig_tol(Hf) and f.min() >= -STRESS_SIGN_RTOL * f.max() and af < SDP_STRESS_RESIDUAL_RTOL:
             return Outcome("jammed", 2, "numerical", "the pre-stress SDP found a self-stress making H_V "
