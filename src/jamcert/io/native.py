@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import os
 import warnings
+import zipfile
 from typing import NamedTuple
 
 import numpy as np
@@ -190,8 +191,6 @@ def _validated(source, data):
     contacts = data.get("contacts")
     if contacts is not None and not isinstance(contacts, (list, tuple)):
         raise _fail(source, "contacts", f"must be a list of [i, j] or [i, j, image] (got {contacts!r})")
-    if box is not None:
-        centers, contacts = _wrapped(source, centers, box, contacts)
     return dict(dim=dim, centers=centers, semiaxes=semiaxes, orientations=ori, box=box,
                 frozen=frozen, contacts=contacts)
 
@@ -216,15 +215,8 @@ def _wrapped(source, centers, box, contacts):
     if contacts is None:
         return centers, contacts
     m = shift.astype(np.int64)
-    out = []
-    for c in contacts:  # r_j + Λᵀn − r_i is unchanged when n → n + m_j − m_i
-        try:
-            i, j = int(c[0]), int(c[1])
-            n = np.zeros(len(box), np.int64) if len(c) < 3 or c[2] is None else np.asarray(c[2], np.int64)
-            out.append((i, j, tuple(int(v) for v in n + m[j] - m[i])))
-        except (TypeError, ValueError, IndexError):
-            out.append(c)  # malformed: Packing names it
-    return centers, out
+    # validated (i, j, image) triples; r_j + Λᵀn − r_i is unchanged when n → n + m_j − m_i
+    return centers, [(i, j, tuple(int(v) for v in np.asarray(n) + m[j] - m[i])) for i, j, n in contacts]
 
 
 def _checked_header(source, data):
@@ -256,7 +248,14 @@ def _file_from_dict(data, source) -> PackingFile:
     metadata = data.get("metadata") or {}
     if not isinstance(metadata, dict):
         raise _fail(source, "metadata", f"must be a JSON object (got {type(metadata).__name__})")
-    return PackingFile(_packing(source, _validated(source, data)), metadata, _unknown(source, data, _FIELDS))
+    packing = _packing(source, _validated(source, data))
+    if packing.box is not None:  # a valid box: wrap what lies far outside it
+        centers, contacts = _wrapped(source, packing.centers, packing.box, packing.contacts)
+        if centers is not packing.centers:
+            packing = _packing(source, dict(dim=packing.dim, centers=centers, semiaxes=packing.semiaxes,
+                                            orientations=packing.orientations, box=packing.box,
+                                            frozen=packing.frozen, contacts=contacts))
+    return PackingFile(packing, metadata, _unknown(source, data, _FIELDS))
 
 
 def _packing(source, kwargs) -> Packing:
@@ -350,7 +349,7 @@ def _read_npz(path) -> PackingFile:
     try:
         with np.load(path, allow_pickle=False) as z:
             data = {k: z[k] for k in z.files}
-    except (OSError, ValueError, EOFError):
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile):
         raise InvalidPackingError(f"{path}: not a readable NPZ file (a zip archive of arrays without "
                                   "pickled objects)") from None
     out = {k: data[k] for k in ("dim", "centers", "semiaxes", "orientations", "frozen", "box") if k in data}
