@@ -1,38 +1,75 @@
 """The ``jamcert`` command.
 
-Exit status: 0 when the analysis ran (whatever the verdict), 2 for invalid input (a
-one-line message naming the problem), 1 for an internal failure.
+Every path ends in one of these exit statuses (README, "Command line"), with at most one
+line on stderr for a failure (``--debug`` adds the traceback):
+
+====  ==============================================================================
+0     the command did its work; for ``certify``: a certificate, whatever the verdict
+1     internal failure: nothing was written
+2     invalid input: an option, a file or a packing (the line names it and the value)
+130   interrupted (Ctrl-C)
+141   stdout was closed early (a broken pipe, e.g. ``| head -1``); files are complete
+====  ==============================================================================
 """
 
 from __future__ import annotations
 
 import argparse
+import math
+import os
 import sys
 import traceback
+import warnings
 
+from . import __version__
 from .errors import InvalidPackingError, JamcertError
 from .opt.solve import LP_SOLVERS as SOLVERS
+from .opt.solve import SDP_SOLVERS
+
+EXIT_OK, EXIT_INTERNAL, EXIT_INPUT, EXIT_INTERRUPTED, EXIT_BROKEN_PIPE = 0, 1, 2, 130, 141
+PACKING_EXTS = (".json", ".npz")
+FIGURE_EXTS = (".png", ".pdf", ".svg", ".eps", ".ps", ".jpg", ".jpeg", ".tif", ".tiff", ".webp")
 
 
-def _build_parser():
-    ap = argparse.ArgumentParser(prog="jamcert", description="Certify that packings of hard "
-                                 "disks, spheres, ellipses and ellipsoids are jammed.")
-    sub = ap.add_subparsers(dest="command", required=True)
+class UsageError(Exception):
+    """A command-line argument argparse refused (exit 2, one line)."""
 
-    c = sub.add_parser("certify", help="certify a packing file or a built-in scene")
+
+class Parser(argparse.ArgumentParser):
+    """argparse with one-line errors: ``jamcert certify: error: … (see --help)``."""
+
+    def error(self, message):
+        raise UsageError(f"{self.prog}: error: {message} (see `{self.prog} --help`)")
+
+
+def build_parser():
+    ap = Parser(prog="jamcert", description="Certify that packings of hard disks, spheres, ellipses "
+                "and ellipsoids are jammed (Donev et al., Phys. Rev. E 75, 051304, 2007).")
+    ap.add_argument("--version", action="version", version=f"jamcert {__version__}")
+    ap.add_argument("--debug", action="store_true", help="show the traceback of an internal failure")
+    # on the subcommands too, without overwriting the top-level flag when absent
+    debug = Parser(add_help=False)
+    debug.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
+                       help="show the traceback of an internal failure")
+    sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    c = sub.add_parser("certify", parents=[debug], help="certify a packing file or a built-in scene",
+                       description="Certify whether a packing is jammed (Section V.C of the paper).")
     src = c.add_mutually_exclusive_group(required=True)
     src.add_argument("file", nargs="?", help="packing file (.json or .npz, jamcert native format)")
     src.add_argument("--scene", help="a built-in scene (see `jamcert scenes`)")
-    c.add_argument("--json", action="store_true", help="print the certificate JSON")
-    c.add_argument("-o", "--output", help="also write the certificate JSON to this file")
-    c.add_argument("--contact-tol", type=float, default=None,
+    c.add_argument("--json", action="store_true", help="print the certificate JSON instead of the summary")
+    c.add_argument("-o", "--output", metavar="CERT.json", help="also write the certificate JSON to this file")
+    c.add_argument("--contact-tol", type=float, default=None, metavar="X",
                    help="contacts are pairs with |zeta| <= X (default 1e-9)")
-    c.add_argument("--gap-tol", type=float, default=None,
-                   help="also count pairs with Euclidean gap <= X (length units) as contacts")
-    c.add_argument("--rank-rtol", type=float, default=None,
-                   help="singular values of A below X*sigma_max are zero (default: 1e-9 plus the gap "
+    c.add_argument("--gap-tol", type=float, default=None, metavar="H",
+                   help="also count pairs with Euclidean gap <= H (length units) as contacts")
+    c.add_argument("--rank-rtol", type=float, default=None, metavar="R",
+                   help="singular values of A below R*sigma_max are zero (default: 1e-9 plus the gap "
                         "rule; MD packings at finite pressure need ~1e-3, see docs/md.md)")
-    c.add_argument("--solver", choices=SOLVERS, default="clarabel", help="LP/SDP backend")
+    c.add_argument("--solver", choices=SOLVERS, default="clarabel",
+                   help=f"LP backend; the pre-stress SDP uses it if it solves SDPs "
+                        f"({', '.join(SDP_SOLVERS)}), else clarabel (recorded in checks.route)")
     c.add_argument("--rigorous", action="store_true",
                    help="attempt a rigorous positive-definiteness proof for 'jammed'")
     c.add_argument("--keep-rattlers", action="store_true", help="do not exclude rattlers")
@@ -41,15 +78,18 @@ def _build_parser():
                         "network (jamcert.snap; for nearly jammed packings, e.g. from MD)")
     c.add_argument("--snapped-output", metavar="FILE",
                    help="with --snap: write the snapped packing to FILE (.json or .npz)")
-    c.add_argument("--plot", metavar="OUT.png", help="draw the packing, forces and motion (2D)")
+    c.add_argument("--plot", metavar="OUT.png", help="draw the packing, forces and motion (2D only)")
 
-    sub.add_parser("scenes", help="list the built-in scenes")
+    sub.add_parser("scenes", parents=[debug], help="list the built-in scenes",
+                   description="List the built-in scenes with their expected verdicts.")
     try:
         from .md.cli import add_generate_parser
     except ImportError:  # the generator is optional at import time
         add_generate_parser = None
     if add_generate_parser is not None:
-        add_generate_parser(sub)
+        g = add_generate_parser(sub)
+        g.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
+                       help="show the traceback of an internal failure")
     return ap
 
 
@@ -60,84 +100,166 @@ def _cmd_scenes(args):
     for name, entry in SCENES.items():
         order = f", order {entry.order}" if entry.order else ""
         print(f"{name:<{width}}  {entry.verdict}{order}: {entry.description}")
-    return 0
+    return EXIT_OK
+
+
+def _bad(option, msg, value):
+    return InvalidPackingError(f"{option}: {msg} (got {value!r})")
+
+
+def _check_output(option, path, exts):
+    """Refuse an output path before any work: unknown format, missing or read-only folder."""
+    if path is None:
+        return
+    if not path.lower().endswith(exts):
+        raise _bad(option, f"the format comes from the extension: {', '.join(exts)}", path)
+    folder = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(folder):
+        raise _bad(option, f"folder {folder} does not exist", path)
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise _bad(option, f"folder {folder} is not writable", path)
+    if os.path.isdir(path):
+        raise _bad(option, "is a directory", path)
+
+
+def _check_certify_args(args):
+    """Every option of ``certify`` checked before any work (exit 2 with one line)."""
+    for option, value in (("--contact-tol", args.contact_tol), ("--gap-tol", args.gap_tol)):
+        if value is not None and not (math.isfinite(value) and value >= 0):
+            raise _bad(option, "must be a finite number >= 0", value)
+    if args.rank_rtol is not None and not 0 <= args.rank_rtol < 1:
+        raise _bad("--rank-rtol", "must be in [0, 1)", args.rank_rtol)
+    if args.snapped_output and not args.snap:
+        raise InvalidPackingError("--snapped-output needs --snap")
+    _check_output("--output", args.output, (".json",))
+    _check_output("--snapped-output", args.snapped_output, PACKING_EXTS)
+    _check_output("--plot", args.plot, FIGURE_EXTS)
+
+
+def _load(args):
+    """The packing to certify, with the file's metadata and unknown fields (kept for
+    --snapped-output)."""
+    if args.scene:
+        from .scenes import SCENES, scene
+
+        if args.scene not in SCENES:
+            raise _bad("--scene", f"unknown scene (choose from {', '.join(SCENES)})", args.scene)
+        return scene(args.scene), {}, {}
+    from .io import read_packing
+
+    return read_packing(args.file)
+
+
+def snap_report(snap: dict) -> list[str]:
+    """The report lines of a snap (``checks.snap``: every number printed is in it).
+
+    Parameters
+    ----------
+    snap : dict
+        `jamcert.snap.SnapResult.as_dict`.
+    """
+    if snap["method"] == "sqp":
+        after = f" after Newton failed ({snap['newton_error']})" if snap.get("newton_error") else ""
+        route = f"SQP{after}: {snap['sqp_iterations']} SQP steps, then {snap['iterations']} Newton steps"
+    else:
+        route = f"Newton: {snap['iterations']} Newton steps"
+    return [
+        f"snapped:   by {route}",
+        f"snap:      max |zeta| {snap['zeta_before']:.3g} -> {snap['zeta_after']:.3g}; contacts: "
+        f"{len(snap['added'])} added, {len(snap['dropped'])} dropped; sizes x {snap['scale']:.9g}",
+        f"snap move: max {snap['max_translation']:.3g} (smallest semiaxes), {snap['max_rotation']:.3g} rad",
+    ]
 
 
 def _cmd_certify(args):
     from .pipeline.certify import certify
     from .tolerances import DEFAULT_CONTACT_TOL
 
-    if args.scene:
-        from .scenes import SCENES, scene
-
-        if args.scene not in SCENES:
-            raise InvalidPackingError(f"--scene: unknown scene {args.scene!r} "
-                                      f"(choose from {', '.join(SCENES)})")
-        packing = scene(args.scene)
-    else:
-        from .io import load_packing
-
-        packing = load_packing(args.file)
+    _check_certify_args(args)
+    packing, metadata, extra = _load(args)
+    if args.plot and packing.dim != 2:
+        raise _bad("--plot", f"only 2D packings are drawn (this one is {packing.dim}D)", args.plot)
     tol = DEFAULT_CONTACT_TOL if args.contact_tol is None else args.contact_tol
-    if not tol >= 0:
-        raise InvalidPackingError(f"--contact-tol must be >= 0 (got {args.contact_tol})")
-    if args.rank_rtol is not None and not 0 <= args.rank_rtol < 1:
-        raise InvalidPackingError(f"--rank-rtol must be in [0, 1) (got {args.rank_rtol})")
-    if args.snapped_output and not args.snap:
-        raise InvalidPackingError("--snapped-output needs --snap")
     snap = None
     if args.snap:
+        from .io import json_ready, save_packing
         from .snap import snap_to_contact
 
-        snap = snap_to_contact(packing)
-        packing = snap.packing
-        print(f"snapped: max |zeta| {snap.zeta_before:.3g} -> {snap.zeta_after:.3g} in "
-              f"{snap.iterations} Newton steps, sizes x {snap.scale:.9g}, max move "
-              f"{snap.max_translation:.3g} (smallest semiaxes), {snap.max_rotation:.3g} rad",
-              file=sys.stderr)
+        result = snap_to_contact(packing)
+        packing, snap = result.packing, json_ready(result.as_dict())
         if args.snapped_output:
-            from .io import save_packing
-
-            save_packing(packing, args.snapped_output)
+            save_packing(packing, args.snapped_output, metadata={**metadata, "snap": snap}, extra=extra)
     cert = certify(packing, contact_tol=tol, gap_tol=args.gap_tol, solver=args.solver,
                    rigorous=args.rigorous, keep_rattlers=args.keep_rattlers, rank_rtol=args.rank_rtol)
     if snap is not None:
-        cert.checks["snap"] = snap.as_dict()
-    if args.output:
-        cert.save(args.output)
-    print(cert.to_json() if args.json else cert.summary())
+        cert.checks["snap"] = snap
     if args.plot:
         from .plot import plot_certificate, save_figure
 
-        if packing.dim != 2:
-            raise InvalidPackingError(f"--plot: only 2D packings are drawn (this one is {packing.dim}D)")
         save_figure(plot_certificate(packing, cert), args.plot)
-    return 0
+    if args.output:
+        cert.save(args.output)
+    # the report is printed last: a closed stdout (broken pipe) leaves every file complete
+    if args.json:
+        print(cert.to_json())
+    else:
+        print("\n".join(([] if snap is None else snap_report(snap)) + [cert.summary()]))
+    return EXIT_OK
+
+
+def _one_line_warning(message, category, filename, lineno, file=None, line=None):
+    print(f"jamcert: warning: {str(message).splitlines()[0]}", file=sys.stderr)
+
+
+def _quiet_stdout():
+    """After a broken pipe: send what is left of stdout to /dev/null, so that the
+    interpreter's final flush does not print a second error."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError, AttributeError):  # no real file descriptor (in-process tests)
+        pass
 
 
 def main(argv=None):
-    ap = _build_parser()
-    args = ap.parse_args(argv)
+    """Run ``jamcert`` with ``argv`` (default: the command line); returns the exit status."""
+    ap = build_parser()
     try:
-        if args.command == "scenes":
-            return _cmd_scenes(args)
-        if args.command == "certify":
-            return _cmd_certify(args)
-        return args.handler(args)
+        args = ap.parse_args(argv)
+    except UsageError as exc:
+        print(str(exc), file=sys.stderr)
+        return EXIT_INPUT
+    except SystemExit as exc:  # --help, --version
+        return exc.code if isinstance(exc.code, int) else EXIT_OK
+    try:
+        with warnings.catch_warnings():
+            if not args.debug:
+                warnings.showwarning = _one_line_warning
+            if args.command == "scenes":
+                return _cmd_scenes(args)
+            if args.command == "certify":
+                return _cmd_certify(args)
+            return args.handler(args)
+    except BrokenPipeError:
+        _quiet_stdout()
+        return EXIT_BROKEN_PIPE
     except (InvalidPackingError, OSError) as exc:
+        if args.debug:
+            traceback.print_exc()
         msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         print(f"jamcert: error: {msg}", file=sys.stderr)
-        return 2
-    except JamcertError as exc:
-        print(f"jamcert: error: {exc}", file=sys.stderr)
-        return 1
+        return EXIT_INPUT
     except KeyboardInterrupt:
         print("jamcert: interrupted", file=sys.stderr)
-        return 130
-    except Exception:  # noqa: BLE001 - the last line of defence of a CLI
-        traceback.print_exc()
-        print("jamcert: internal error (see the traceback above)", file=sys.stderr)
-        return 1
+        return EXIT_INTERRUPTED
+    except Exception as exc:  # noqa: BLE001 - the last line of defence of a CLI
+        if args.debug:
+            traceback.print_exc()
+        kind = "" if isinstance(exc, JamcertError) else f"{type(exc).__name__}: "
+        msg = (str(exc).splitlines() or [""])[0]
+        print(f"jamcert: internal error: {kind}{msg} (no certificate written; --debug shows the traceback)",
+              file=sys.stderr)
+        return EXIT_INTERNAL
 
 
 if __name__ == "__main__":
