@@ -15,13 +15,13 @@ line on stderr for a failure (``--debug`` adds the traceback):
 from __future__ import annotations
 
 import argparse
+import importlib.metadata
 import math
 import os
 import sys
 import traceback
 import warnings
 
-from . import __version__
 from .errors import InvalidPackingError, JamcertError
 from .opt.solve import LP_SOLVERS as SOLVERS
 from .opt.solve import SDP_SOLVERS
@@ -42,10 +42,18 @@ class Parser(argparse.ArgumentParser):
         raise UsageError(f"{self.prog}: error: {message} (see `{self.prog} --help`)")
 
 
+def _version():
+    """The installed distribution's version (the package's own __init__ is above cli's reach)."""
+    try:
+        return importlib.metadata.version("jamcert")
+    except importlib.metadata.PackageNotFoundError:  # run from a source tree
+        return "(not installed)"
+
+
 def build_parser():
     ap = Parser(prog="jamcert", description="Certify that packings of hard disks, spheres, ellipses "
                 "and ellipsoids are jammed (Donev et al., Phys. Rev. E 75, 051304, 2007).")
-    ap.add_argument("--version", action="version", version=f"jamcert {__version__}")
+    ap.add_argument("--version", action="version", version=f"jamcert {_version()}")
     ap.add_argument("--debug", action="store_true", help="show the traceback of an internal failure")
     # on the subcommands too, without overwriting the top-level flag when absent
     debug = Parser(add_help=False)
