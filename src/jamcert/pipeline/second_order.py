@@ -88,24 +88,28 @@ def prestress_sdp(backbone: Backbone, system, nulls: NullSpaceResult, f_lp, lmax
     H_V, else ``inconclusive`` with the best candidate's numbers in ``checks["sdp_flex"]``.
     """
     from ..opt import sdp
+    from ..opt.solve import SDP_SOLVERS
 
     S, V = nulls.S, nulls.V
+    # an LP-only backend cannot take the SDP: Clarabel does, and the route says so
+    sdp_solver = solver if solver in SDP_SOLVERS else "clarabel"
     with clock("sdp"):
         G = np.stack([projected_stress(V, system.stress_matrix(S[:, q])) for q in range(S.shape[1])])
-        res = sdp.prestress_stability(S, G, solver=solver)
+        res = sdp.prestress_stability(S, G, solver=sdp_solver)
         record = {"status": res.status, "t": res.t, "message": res.message}
-        checks = {"sdp": record}
-        if (res.t is None or res.status not in ("optimal", "infeasible")) and solver != "scs":
+        checks = {"sdp": record, "route": {"lp": solver, "sdp": sdp_solver}}
+        if (res.t is None or res.status not in ("optimal", "infeasible")) and sdp_solver != "scs":
             # Clarabel can stop with a solver error on these SDPs; SCS is the measured fallback
             alt = sdp.prestress_stability(S, G, solver="scs")
             checks["sdp_fallback_scs"] = {"status": alt.status, "t": alt.t, "message": alt.message}
             if alt.t is not None and (res.t is None or alt.t > res.t):
                 res = alt
+                checks["route"]["sdp"] = "scs"
     if res.f is not None and res.t is not None and res.t > 0:
         f = np.asarray(res.f, dtype=float)
         Hf = system.stress_matrix(f)
         lmax = float(np.linalg.eigvalsh(projected_stress(V, Hf))[-1])
-        af = float(np.linalg.norm(system.A @ f) / (np.linalg.norm(f) * nulls.sigma_max))
+        af = float(np.linalg.norm(system.A @ f) / (np.linalg.norm(f) * max(nulls.sigma_max, 1e-300)))
         record.update({"recomputed_max_eig": lmax, "min_f": float(f.min()), "rel_residual_Af": af})
         if (sign_class(lmax, eig_tol(Hf)) == "negative" and f.min() >= -STRESS_SIGN_RTOL * f.max()
                 and af < SDP_STRESS_RESIDUAL_RTOL):
