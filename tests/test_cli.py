@@ -76,3 +76,43 @@ def test_plot_writes_png(tmp_path, capsys):
     out = tmp_path / "fig.png"
     assert main(["certify", "--scene", "fig5_flexible", "--plot", str(out)]) == 0
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_certify_snap_failure_writes_the_unsnapped_certificate(tmp_path, capsys, monkeypatch):
+    """A snap that fails is not invalid input (issue 10 item 5): the packing is certified as
+    given, the reason and checks.snap say why, and the exit code is a certificate's (0)."""
+    import jamcert.snap
+    from jamcert.errors import SnapError
+
+    def failing(packing, **kw):
+        raise SnapError("snap_to_contact: damped Newton did not converge (test)")
+
+    monkeypatch.setattr(jamcert.snap, "snap_to_contact", failing)
+    path = tmp_path / "p.json"
+    save_packing(scene("fig5"), path)
+    out_file = tmp_path / "cert.json"
+    assert main(["certify", str(path), "--snap", "-o", str(out_file)]) == 0
+    out = capsys.readouterr().out
+    assert "snap:      failed: snap_to_contact: damped Newton" in out
+    data = json.loads(out_file.read_text())
+    assert data["verdict"] == "jammed" and data["order"] == 2
+    assert data["checks"]["snap"] == {"ok": False, "error": "snap_to_contact: damped Newton did not "
+                                      "converge (test)"}
+    assert data["reason"].startswith("the snap failed (snap_to_contact: damped Newton")
+
+
+def test_certify_trust_contacts_flag(tmp_path, capsys):
+    """An explicit contact list that leaves out a touching pair: never `not_jammed` (the
+    motion check moves the particles against every pair, listed or not), and the reason names
+    the unlisted pair unless --trust-contacts says the list is meant as given."""
+    p = scene("three_contacts_nonconcurrent")
+    path = tmp_path / "short.json"
+    save_packing(p.replace(contacts=list(p.contacts[:2])), path)
+    assert main(["certify", str(path), "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["verdict"] != "not_jammed" and data["checks"]["unlisted_touching"]
+    assert "missing from the explicit contact list" in data["reason"]
+    assert main(["certify", str(path), "--json", "--trust-contacts"]) == 0
+    trusted = json.loads(capsys.readouterr().out)
+    assert trusted["verdict"] != "not_jammed"
+    assert "missing from the explicit contact list" not in trusted["reason"]

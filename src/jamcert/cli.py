@@ -15,6 +15,7 @@ line on stderr for a failure (``--debug`` adds the traceback):
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import importlib.metadata
 import math
 import os
@@ -81,6 +82,10 @@ def build_parser():
     c.add_argument("--rigorous", action="store_true",
                    help="attempt a rigorous positive-definiteness proof for 'jammed'")
     c.add_argument("--keep-rattlers", action="store_true", help="do not exclude rattlers")
+    c.add_argument("--trust-contacts", action="store_true",
+                   help="analyse an explicit contact list as given even when it leaves out touching "
+                        "pairs (checks.unlisted_touching); by default a 'not_jammed' of such a list "
+                        "is reported 'inconclusive'")
     c.add_argument("--snap", action="store_true",
                    help="first move the particles to the jamming point of the packing's contact "
                         "network (jamcert.snap; for nearly jammed packings, e.g. from MD)")
@@ -166,6 +171,8 @@ def snap_report(snap: dict) -> list[str]:
     snap : dict
         `jamcert.snap.SnapResult.as_dict`.
     """
+    if not snap.get("ok", True):
+        return [f"snap:      failed: {snap['error']}", "snap:      the packing is certified as given"]
     if snap["method"] == "sqp":
         after = f" after Newton failed ({snap['newton_error']})" if snap.get("newton_error") else ""
         route = f"SQP{after}: {snap['sqp_iterations']} SQP steps, then {snap['iterations']} Newton steps"
@@ -190,17 +197,28 @@ def _cmd_certify(args):
     tol = DEFAULT_CONTACT_TOL if args.contact_tol is None else args.contact_tol
     snap = None
     if args.snap:
+        from .errors import SnapError
         from .io import json_ready, save_packing
         from .snap import snap_to_contact
 
-        result = snap_to_contact(packing)
-        packing, snap = result.packing, json_ready(result.as_dict())
-        if args.snapped_output:
-            save_packing(packing, args.snapped_output, metadata={**metadata, "snap": snap}, extra=extra)
+        try:
+            result = snap_to_contact(packing)
+        except SnapError as exc:
+            # a packing that cannot be snapped is valid input: certify it as given, and say so
+            snap = {"ok": False, "error": str(exc)}
+        else:
+            packing, snap = result.packing, {"ok": True, **json_ready(result.as_dict())}
+            if args.snapped_output:
+                save_packing(packing, args.snapped_output, metadata={**metadata, "snap": snap},
+                             extra=extra)
     cert = certify(packing, contact_tol=tol, gap_tol=args.gap_tol, solver=args.solver,
-                   rigorous=args.rigorous, keep_rattlers=args.keep_rattlers, rank_rtol=args.rank_rtol)
+                   rigorous=args.rigorous, keep_rattlers=args.keep_rattlers, rank_rtol=args.rank_rtol,
+                   trust_contacts=args.trust_contacts)
     if snap is not None:
         cert.checks["snap"] = snap
+        if not snap["ok"]:
+            cert = dataclasses.replace(cert, reason=f"the snap failed ({snap['error']}), so the packing "
+                                       f"was certified as given: {cert.reason}")
     if args.plot:
         from .plot import plot_certificate, save_figure
 
