@@ -214,8 +214,9 @@ def test_ellipse_packing_short_run():
 
 @pytest.mark.slow
 def test_ellipsoid_packing_short_run():
-    # 3D ellipsoids 1 : 1.22 : 1.5 through the whole pipeline (rotations, PW forces)
-    pk, contacts, f, st = generate_packing(20, 3, ratio=1.5, target_pressure=1e3, rng=2)
+    # 3D ellipsoids 1 : 1.22 : 1.5 through the whole pipeline (rotations, PW forces); the
+    # contact network is measured only above MD_CONTACT_NETWORK_MIN_PRESSURE (5e3)
+    pk, contacts, f, st = generate_packing(20, 3, ratio=1.5, target_pressure=1e4, rng=2)
     assert st["converged"]
     assert 0.6 < st["phi"] < 0.8
     from jamcert.geometry.contacts import contact_network
