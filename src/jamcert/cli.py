@@ -51,6 +51,9 @@ def _build_parser():
         add_generate_parser = None
     if add_generate_parser is not None:
         add_generate_parser(sub)
+    from .warmup import add_warmup_parser
+
+    add_warmup_parser(sub)
     return ap
 
 
@@ -120,6 +123,9 @@ def _cmd_certify(args):
 def main(argv=None):
     ap = _build_parser()
     args = ap.parse_args(argv)
+    from .warmup import announce_compiling
+
+    announce_compiling(args)  # a cold numba cache: say so before paying for it
     try:
         if args.command == "scenes":
             return _cmd_scenes(args)
