@@ -93,25 +93,29 @@ def _subpath(source: Path) -> str:
     return "_".join([os.path.split(parent)[-1], hashlib.sha1(parent.encode()).hexdigest()])
 
 
-def cache_dirs(source: Path) -> list[Path]:
-    """Where numba may keep the cache of the kernels in ``source``, most likely first.
+def _writable(folder: Path) -> bool:
+    """numba's test of the in-tree cache: the folder exists or can be made, and is writable."""
+    return os.access(folder if folder.exists() else folder.parent, os.W_OK)
 
-    ``NUMBA_CACHE_DIR`` when set (numba then uses nothing else); otherwise the
-    ``__pycache__`` beside the module, then the user-wide folder numba falls back to when
-    the package's folder is not writable.
+
+def cache_dir(source: Path) -> Path:
+    """The folder numba keeps the cache of the kernels in ``source`` in (its locators' order).
+
+    ``NUMBA_CACHE_DIR`` when set; else the ``__pycache__`` beside the module when it is
+    writable; else the user-wide folder.
     """
     source = Path(source)
     if os.environ.get("NUMBA_CACHE_DIR"):
-        return [Path(os.environ["NUMBA_CACHE_DIR"]) / _subpath(source)]
-    return [source.parent / "__pycache__", _user_cache_dir() / _subpath(source)]
+        return Path(os.environ["NUMBA_CACHE_DIR"]) / _subpath(source)
+    tree = source.parent / "__pycache__"
+    return tree if _writable(tree) else _user_cache_dir() / _subpath(source)
 
 
 def describe_cache() -> str:
     """Where this install's kernel cache goes, in words (numba's choice of locator)."""
     if os.environ.get("NUMBA_CACHE_DIR"):
         return f"under NUMBA_CACHE_DIR={os.environ['NUMBA_CACHE_DIR']}"
-    tree = PACKAGE / "geometry" / "__pycache__"
-    if os.access(tree if tree.exists() else tree.parent, os.W_OK):
+    if _writable(PACKAGE / "geometry" / "__pycache__"):
         return f"in the __pycache__ folders of {PACKAGE}"
     return f"in numba's user cache {_user_cache_dir()} ({PACKAGE} is read-only)"
 
@@ -148,7 +152,7 @@ def is_cached(source, function: str) -> bool:
         return False
     version = _numba_version()
     return any(_fresh(index, source, digest, version)
-               for folder in cache_dirs(source) for index in sorted(folder.glob(_stem(source, function))))
+               for index in sorted(cache_dir(source).glob(_stem(source, function))))
 
 
 def cached(module: str, function: str) -> bool:
@@ -163,11 +167,11 @@ def cached_kernels() -> dict[str, list[str]]:
     for module in KERNEL_MODULES:
         source = PACKAGE / module
         digest = hashlib.sha256(source.read_bytes()).digest()
-        for folder in cache_dirs(source):
-            fresh = [p.name for p in sorted(folder.glob(_stem(source, "*")))
-                     if _fresh(p, source, digest, version)]
-            if fresh:
-                out.setdefault(str(folder), []).extend(fresh)
+        folder = cache_dir(source)
+        fresh = [p.name for p in sorted(folder.glob(_stem(source, "*")))
+                 if _fresh(p, source, digest, version)]
+        if fresh:
+            out.setdefault(str(folder), []).extend(fresh)
     return out
 
 
