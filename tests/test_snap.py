@@ -195,7 +195,10 @@ def test_cli_certify_snap(tmp_path, capsys):
     captured = capsys.readouterr()
     data = json.loads(captured.out)
     assert data["verdict"] == "jammed" and data["checks"]["snap"]["zeta_after"] <= 1e-13
-    assert "snapped:" in captured.err and snapped.exists()
+    assert data["checks"]["snap"]["ok"] and snapped.exists()
+    # the text report says how it snapped (the numbers are checks.snap's)
+    assert main(["certify", str(path), "--snap"]) == 0
+    assert "snapped:   by Newton" in capsys.readouterr().out
     assert main(["certify", str(path), "--snapped-output", str(snapped)]) == 2
     assert "--snap" in capsys.readouterr().err
 

@@ -103,6 +103,12 @@ def build_parser():
         g = add_generate_parser(sub)
         g.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
                        help="show the traceback of an internal failure")
+    from .warmup import add_warmup_parser
+
+    w = add_warmup_parser(sub)
+    if w is not None and not any("--debug" in a.option_strings for a in w._actions):
+        w.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
+                       help="show the traceback of an internal failure")
     return ap
 
 
@@ -257,6 +263,9 @@ def main(argv=None):
         return EXIT_INPUT
     except SystemExit as exc:  # --help, --version
         return exc.code if isinstance(exc.code, int) else EXIT_OK
+    from .warmup import announce_compiling
+
+    announce_compiling(args)  # a cold numba cache: say so before paying for it
     try:
         with warnings.catch_warnings():
             if not args.debug:
