@@ -417,6 +417,55 @@ SQP_RESTORE_ITER = 8
 #: rounding of ζ (a few ulps of 1).
 SQP_RESTORE_MARGIN = 4e-16
 
+#: The LP chain (jamcert.snap.lp_chain) accepts input overlaps down to ζ = −LP_MAX_OVERLAP:
+#: packings of other tools store centres that are not exactly at their final diameters
+#: (the packing-generation file of tests/data overlaps by ζ ≈ −1e-6 when its box is read
+#: to the 7 digits of packing.nfo); deeper overlaps are not a nearly jammed packing.
+LP_MAX_OVERLAP = 1e-5
+
+#: Contacts are proposed only among pairs with ζ below this: the near-contact gaps of a
+#: packing at reduced pressure p are ~1/p, and a snap is for p ≳ 10³.
+LP_PROPOSE_MAX_ZETA = 1e-2
+
+#: ζ below this counts as touching when the gap distribution is searched for its break
+#: (ratios of values at the rounding level of ζ, ~1e-15, mean nothing).
+LP_TOUCH_FLOOR = 1e-12
+
+#: Smallest ratio ζ_{k+1}/ζ_k that counts as the break between the near-contact cluster
+#: and the rest.  Measured on the packing-generation file: 5.0 at the break (7.5e-7 →
+#: 3.8e-6), below 3.2 everywhere beyond the fewest contacts of a rigid backbone.
+LP_BREAK_MIN_RATIO = 2.0
+
+#: Initial trust radius ℓ of the LP chain: this many times the largest proposed ζ (the
+#: moves to the jamming point are of the order of the gaps), at most SNAP_MAX_STEP.
+LP_DELTA0_FACTOR = 10.0
+
+#: Pairs with ζ below LP_NEAR_RADII × ℓ are linearised in each LP (a step of ℓ changes
+#: ζ by about 2ℓ per particle, so ten keeps a margin), besides the proposed contacts.
+LP_NEAR_RADII = 10.0
+
+#: A pair is active (goes to the Newton polish) when its LP multiplier exceeds
+#: LP_ACTIVE × the largest: simplex multipliers of inactive rows are exactly 0, those of
+#: weak contacts ~1e-3 of the mean.
+LP_ACTIVE = 1e-9
+
+#: A growing LP step is accepted when its gain after the size restoration is at least
+#: this fraction of the LP's δt (the usual 1/10 of trust-region methods).
+LP_ACCEPT_RATIO = 0.1
+
+#: The chain polishes (Newton on the active pairs) once the LP predicts a gain below this
+#: in log-size and the active set is that of the previous LP.
+LP_DONE_DT = 1e-9
+
+#: Trust radius below which the LP chain gives up.
+LP_MIN_DELTA = 1e-13
+
+#: After this many accepted LPs in a row at the largest trust radius (SNAP_MAX_STEP) with
+#: the loaded particles moving by at least half of it, the chain stops: the state is not
+#: near a jamming point.  Measured on the packing-generation file: 30+ such LPs in a row,
+#: each gaining 2e-6–1.8e-5 in log-size with no slowing (docs/snap.md).
+LP_CLIMB_LPS = 10
+
 # ──── Generator ───────────────────────────────────────────────────────────────
 
 #: Relative gap (in units of the pair's bounding radius) below which the conservative

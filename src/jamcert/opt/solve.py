@@ -38,6 +38,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..errors import InaccurateSolveWarning
+from ..tolerances import DUAL_RTOL, PRIMAL_RTOL
 from .checks import farkas_residuals, kkt_report, standard_form
 from .results import LPResult, SolverStats
 
@@ -62,6 +63,8 @@ __all__ = [
     "warn_if_inaccurate",
     "QPResult",
     "solve_qp",
+    "BoxLPResult",
+    "solve_box_lp",
 ]
 
 
@@ -497,3 +500,103 @@ def solve_qp(P, q, G, h, *, max_iter: int = 200) -> QPResult:
         if not (np.all(np.isfinite(x)) and np.all(np.isfinite(z))):
             status, x, z = "error", None, None
     return QPResult(status, x, z, backend, time.perf_counter() - t0)
+
+
+# --------------------------------------------------------------------------
+# The snap's LPs (HiGHS directly)
+# --------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class BoxLPResult:
+    """Outcome of :func:`solve_box_lp`.
+
+    Attributes
+    ----------
+    status : {"optimal", "inaccurate", "error"}
+        "optimal" only when HiGHS reports ``Optimal`` *and* the recomputed primal and dual
+        residuals (``residuals``) are within `PRIMAL_RTOL` / `DUAL_RTOL`.
+    x : (n,) float array or None
+    y : (m,) float array or None
+        Multipliers of the rows ``G x ≥ g`` (≥ 0 at a minimum: c = Gᵀ y + z).
+    residuals : dict
+        ``primal`` (largest violation of rows and bounds, relative to 1 + max|g|) and
+        ``dual`` (‖c − Gᵀy − z‖∞ relative to 1 + max|c|, with z the column duals, plus
+        the sign violation of y).
+    backend_status : str
+    wall_time : float
+    """
+
+    status: str
+    x: np.ndarray | None
+    y: np.ndarray | None
+    residuals: dict
+    backend_status: str
+    wall_time: float
+
+
+def solve_box_lp(c, G, g, lower, upper) -> BoxLPResult:
+    """min cᵀx  s.t.  G x ≥ g,  lower ≤ x ≤ upper, by HiGHS called directly (no cvxpy: the
+    snap's LP chain solves tens of sparse LPs with thousands of rows, where cvxpy's
+    canonicalisation would cost more than the simplex), with the answer re-checked.
+
+    Parameters
+    ----------
+    c : (n,) float array
+    G : (m, n) sparse
+    g : (m,) float array
+    lower, upper : (n,) float arrays (finite)
+
+    Returns
+    -------
+    BoxLPResult
+    """
+    import highspy
+
+    t0 = time.perf_counter()
+    c = np.asarray(c, dtype=float)
+    g = np.asarray(g, dtype=float)
+    G = sp.csc_matrix(G)
+    m, n = G.shape
+    lp = highspy.HighsLp()
+    lp.num_col_, lp.num_row_ = n, m
+    lp.col_cost_ = c
+    lp.col_lower_ = np.asarray(lower, dtype=float)
+    lp.col_upper_ = np.asarray(upper, dtype=float)
+    lp.row_lower_ = g
+    lp.row_upper_ = np.full(m, highspy.kHighsInf)
+    lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
+    lp.a_matrix_.start_ = G.indptr
+    lp.a_matrix_.index_ = G.indices
+    lp.a_matrix_.value_ = G.data
+    h = highspy.Highs()
+    h.setOptionValue("output_flag", False)
+    # interior point, then crossover to a vertex (exact multipliers): measured on the
+    # 500-sphere LP (1498 columns, 1360 rows) 0.37 s, against 2.4 s for dual simplex
+    h.setOptionValue("solver", "ipm")
+    h.setOptionValue("primal_feasibility_tolerance", 1e-10)
+    h.setOptionValue("dual_feasibility_tolerance", 1e-10)
+    h.passModel(lp)
+    h.run()
+    backend = h.modelStatusToString(h.getModelStatus())
+    x = y = None
+    residuals: dict[str, float] = {}
+    status = "error"
+    if backend == "Optimal":
+        sol = h.getSolution()
+        x = np.asarray(sol.col_value, dtype=float)
+        y = np.asarray(sol.row_dual, dtype=float)
+        z = np.asarray(sol.col_dual, dtype=float)
+        if np.all(np.isfinite(x)) and np.all(np.isfinite(y)) and np.all(np.isfinite(z)):
+            viol = max(float(np.max(g - G @ x, initial=0.0)),
+                       float(np.max(lp.col_lower_ - x, initial=0.0)),
+                       float(np.max(x - lp.col_upper_, initial=0.0)))
+            residuals["primal"] = viol / (1.0 + float(np.abs(g).max(initial=0.0)))
+            dual = float(np.abs(c - G.T @ y - z).max(initial=0.0))
+            residuals["dual"] = (max(dual, float(np.max(-y, initial=0.0)))
+                                 / (1.0 + float(np.abs(c).max(initial=0.0))))
+            ok = residuals["primal"] <= PRIMAL_RTOL and residuals["dual"] <= DUAL_RTOL
+            status = "optimal" if ok else "inaccurate"
+        else:
+            x = y = None
+    return BoxLPResult(status, x, y, residuals, backend, time.perf_counter() - t0)

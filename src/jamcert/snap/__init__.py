@@ -31,6 +31,7 @@ from ..geometry.contacts import contact_network, pair_key
 from ..packing import Packing, dof_model, local_width
 from ..rigidity.assembly import assemble
 from ..tolerances import SNAP_TOL
+from . import lp_chain as snap_lp
 from . import sqp as snap_sqp
 from .newton import initial_stress, move_and_grow, newton_rounds, relative_residual, size_derivative
 
@@ -40,11 +41,15 @@ __all__ = ["METHODS", "SnapError", "SnapResult", "initial_stress", "move_and_gro
 #: Default Newton iterations per active-set round (``max_iter``).
 MAX_ITER = 25
 
+#: Default most LPs of the LP chain (``lp_max_iter``; ``method="lp"``, or ``"auto"`` on a
+#: packing without contacts; :mod:`jamcert.snap.lp_chain`).
+LP_MAX_ITER = 150
+
 #: Default most QPs of the SQP fallback (``sqp_max_iter``; ``method="sqp"``, or
 #: ``"auto"`` after Newton fails; :mod:`jamcert.snap.sqp`).
 SQP_MAX_ITER = 200
 
-METHODS = ("auto", "newton", "sqp")
+METHODS = ("auto", "newton", "sqp", "lp")
 
 
 @dataclass(frozen=True)
@@ -78,11 +83,18 @@ class SnapResult:
     history : tuple of (float, float)
         (max |ζ|, residual) after each iteration.
     method : str
-        ``"newton"`` or ``"sqp"``: the method that produced the result.
+        ``"newton"``, ``"sqp"`` or ``"lp"``: the method that produced the result.
     sqp_iterations : int
         QPs solved (0 for Newton); ``iterations`` then counts the Newton polish.
     newton_error : str or None
         With ``method="auto"``, why Newton failed before the SQP took over.
+    lp_iterations : int
+        LPs solved by the LP chain (0 otherwise); ``iterations`` then counts the polish.
+    proposal : dict or None
+        For a packing without contacts: the contacts proposed from the gaps
+        (:meth:`jamcert.snap.lp_chain.Proposal.as_dict`: how many, the cluster's largest
+        ζ, the next ζ, the smallest ζ and how many pairs overlapped); ``dropped`` and
+        ``added`` are then relative to the proposed list.
     """
 
     packing: Packing
@@ -102,13 +114,15 @@ class SnapResult:
     method: str = "newton"
     sqp_iterations: int = 0
     newton_error: str | None = None
+    lp_iterations: int = 0
+    proposal: dict | None = None
 
     def as_dict(self) -> dict:
         """The scalar fields and contact changes (for JSON reports)."""
         out = {k: getattr(self, k) for k in (
             "scale", "max_translation", "max_rotation", "zeta_before", "zeta_after",
             "residual", "min_force", "min_other_zeta", "iterations", "method",
-            "sqp_iterations", "newton_error")}
+            "sqp_iterations", "newton_error", "lp_iterations", "proposal")}
         out["dropped"] = [list(c[:2]) + [list(c[2])] for c in self.dropped]
         out["added"] = [list(c[:2]) + [list(c[2])] for c in self.added]
         out["history"] = [list(h) for h in self.history]
@@ -117,14 +131,16 @@ class SnapResult:
 
 def snap_to_contact(packing: Packing, *, contacts=None, forces=None, tol: float = SNAP_TOL,
                     max_iter: int = MAX_ITER, method: str = "auto",
-                    sqp_max_iter: int = SQP_MAX_ITER) -> SnapResult:
+                    sqp_max_iter: int = SQP_MAX_ITER, lp_max_iter: int = LP_MAX_ITER) -> SnapResult:
     """Move the particles and grow the mobile ones to the jamming point of the network.
 
     Parameters
     ----------
     packing : Packing
-        A nearly jammed packing with its contact network (``packing.contacts``, or
-        ``contacts``), e.g. from :func:`jamcert.md.generate_packing`.
+        A nearly jammed packing, with its contact network (``packing.contacts``, or
+        ``contacts``, e.g. from :func:`jamcert.md.generate_packing`) or without one (then
+        the contacts are proposed from the gaps, overlaps down to ζ = −``LP_MAX_OVERLAP``
+        are accepted, and the LP chain snaps it).
     contacts : list of (i, j) or (i, j, image), optional
         Overrides the packing's contacts.
     forces : (M,) array, optional
@@ -145,9 +161,15 @@ def snap_to_contact(packing: Packing, *, contacts=None, forces=None, tol: float 
         (as contacts) and the QP duals (as forces) go to the Newton polish, so ζ = 0
         holds exactly; the contact list may then differ from the input one
         (``dropped``/``added``).  ``"auto"`` (default): Newton, then the SQP from the
-        input packing when Newton raises :class:`SnapError`.
+        input packing when Newton raises :class:`SnapError`; on a packing without
+        contacts, ``"lp"``.  ``"lp"``: chained sparse LPs (CALiPPSO; max δt s.t.
+        ζ_p + ∇ζ_pᵀ δQ + c_p δt ≥ 0 over every near pair, in a trust region), each step
+        moved with the exact ζ and restored overlap-free, then the Newton polish on the
+        LP's active pairs (:mod:`jamcert.snap.lp_chain`).
     sqp_max_iter : int
         Most QPs the SQP solves.
+    lp_max_iter : int
+        Most LPs the LP chain solves.
 
     Returns
     -------
@@ -176,27 +198,47 @@ def snap_to_contact(packing: Packing, *, contacts=None, forces=None, tol: float 
         raise InvalidPackingError(f"snap_to_contact: tol must be > 0 (got {tol!r})")
     if int(max_iter) < 1:
         raise InvalidPackingError(f"snap_to_contact: max_iter must be >= 1 (got {max_iter!r})")
+    if int(lp_max_iter) < 1:
+        raise InvalidPackingError(f"snap_to_contact: lp_max_iter must be >= 1 (got "
+                                  f"{lp_max_iter!r})")
     if int(sqp_max_iter) < 1:
         raise InvalidPackingError(f"snap_to_contact: sqp_max_iter must be >= 1 (got "
                                   f"{sqp_max_iter!r})")
     if contacts is not None:
         packing = packing.replace(contacts=contacts)
-    if not packing.contacts:
+    lp_route = method == "lp" or (method == "auto" and not packing.contacts)
+    if not packing.contacts and not lp_route:
         raise InvalidPackingError("snap_to_contact: contacts: the packing has no contact list "
-                                  "(attach one, e.g. from jamcert.md.generate_packing)")
+                                  "(attach one, e.g. from jamcert.md.generate_packing, or use "
+                                  "method='lp' or 'auto', which propose contacts from the gaps)")
     if packing.frozen.all():
         raise InvalidPackingError("snap_to_contact: frozen: every particle is frozen")
-    contact_list = list(packing.contacts)
+    contact_list = list(packing.contacts or ())
     if forces is not None:
         forces = np.asarray(forces, dtype=float)
         if forces.shape != (len(contact_list),) or not np.all(np.isfinite(forces)):
             raise InvalidPackingError(f"snap_to_contact: forces must be {len(contact_list)} "
                                       f"finite numbers, one per contact (got shape "
                                       f"{forces.shape})")
-    net0 = contact_network(packing)  # raises OverlapError on an overlapping input
-    before = float(np.abs(net0.zeta).max())
     grow = ~packing.frozen
     amin = float(packing.semiaxes.min())
+    proposal, lp_iters = None, 0
+    if lp_route:
+        # small overlaps are input here (packings of other tools): the proposal checks
+        # them against LP_MAX_OVERLAP instead of the contact tolerance
+        allnet = snap_sqp.all_pairs(packing)
+        prop = snap_lp.propose_contacts(packing, allnet)
+        if not contact_list:
+            contact_list, proposal = prop.contacts, prop.as_dict()
+        keys = {pair_key(*cc) for cc in contact_list}
+        listed = [k in keys for k in snap_lp.pair_keys(allnet)]
+        before = float(np.abs(allnet.zeta[np.array(listed, dtype=bool)]).max(initial=0.0))
+        chain = snap_lp.lp_chain(packing, contact_list, grow, tol, max_iter, amin, lp_max_iter)
+        out, lp_iters = chain.polish, chain.iterations
+        return _result(packing, contact_list, out, chain.displacement, chain.log_scale, before,
+                       amin, tol, "lp", 0, None, lp_iters, proposal)
+    net0 = contact_network(packing)  # raises OverlapError on an overlapping input
+    before = float(np.abs(net0.zeta).max())
     newton_error, used, sqp_iters = None, "newton", 0
     total_sqp = np.zeros((packing.n, local_width(packing.dim)))
     log_sqp = 0.0
@@ -219,11 +261,19 @@ def snap_to_contact(packing: Packing, *, contacts=None, forces=None, tol: float 
             raise SnapError(f"{exc}; Newton failed before: {newton_error}") from None
         out, total_sqp, log_sqp, sqp_iters = (climb.polish, climb.displacement,
                                               climb.log_scale, climb.iterations)
+    return _result(packing, contact_list, out, total_sqp, log_sqp, before, amin, tol, used,
+                   sqp_iters, newton_error, 0, None)
+
+
+def _result(packing, contact_list, out, total_pre, log_pre, before, amin, tol, used, sqp_iters,
+            newton_error, lp_iters, proposal) -> SnapResult:
+    """The SnapResult of a polish ``out`` (NewtonRounds) after a climb (SQP or LP chain)
+    that moved by ``total_pre`` and grew by ``log_pre``; the final exact-ζ overlap check."""
     current, f, final_list = out.packing, out.forces, out.contacts
     dropped, added, history, steps = out.dropped, out.added, out.history, out.steps
-    total = out.displacement + total_sqp
-    log_scale = out.log_scale + log_sqp
-    if used == "sqp":  # contact changes relative to the input list
+    total = out.displacement + total_pre
+    log_scale = out.log_scale + log_pre
+    if used != "newton":  # contact changes relative to the input (or proposed) list
         old = {pair_key(*cc): cc for cc in contact_list}
         new = {pair_key(*cc): cc for cc in final_list}
         dropped = [old[kk] for kk in old if kk not in new]
@@ -248,4 +298,4 @@ def snap_to_contact(packing: Packing, *, contacts=None, forces=None, tol: float 
         min_other_zeta=float(near.min()) if near.size else None,
         iterations=steps, dropped=tuple(dropped), added=tuple(added),
         history=tuple(history), method=used, sqp_iterations=sqp_iters,
-        newton_error=newton_error)
+        newton_error=newton_error, lp_iterations=lp_iters, proposal=proposal)

@@ -16,7 +16,9 @@ pairs and duals go to the Newton polish (:func:`jamcert.snap.newton.newton_round
 ζ = 0 holds exactly.  Design and measurements: docs/snap.md.
 
 :func:`restore` (the size restoration) is public: it is the step that keeps every
-iterate overlap-free, and tests observe it.  May import: errors, tolerances, packing,
+iterate overlap-free, and tests observe it; so are :func:`pairs_network`,
+:func:`all_pairs` and :func:`dof_scale`, which the LP chain (:mod:`jamcert.snap.lp_chain`)
+shares.  May import: errors, tolerances, packing,
 geometry, rigidity, opt, and :mod:`jamcert.snap.newton` (never the package itself).
 """
 
@@ -130,18 +132,18 @@ class SQPResult(NamedTuple):
     history: list
 
 
-def _pairs_network(packing, i, j, image):
+def pairs_network(packing, i, j, image):
     """ContactNetwork of the given pairs (exact PW ζ, λ* for A, H and c)."""
     zeta, lam, normal, point, gap, _flag = pair_geometry(packing, i, j, image)
     return ContactNetwork(i=i, j=j, image=image, zeta=zeta, lam=lam, gap=gap, normal=normal,
                           point=point, near={}, tol=0.0, gap_tol=None)
 
 
-def _all_pairs(packing):
+def all_pairs(packing):
     """Every candidate pair with a mobile particle, with its exact network."""
     i, j, img = candidate_pairs(packing)
     keep = ~(packing.frozen[i] & packing.frozen[j])
-    return _pairs_network(packing, i[keep], j[keep], img[keep])
+    return pairs_network(packing, i[keep], j[keep], img[keep])
 
 
 def restore(packing: Packing, grow, net: ContactNetwork) -> Restored:
@@ -181,7 +183,7 @@ def restore(packing: Packing, grow, net: ContactNetwork) -> Restored:
         semi[grow] *= np.exp(s)
         packing = packing.replace(semiaxes=semi)
         s_total += s
-        net = _pairs_network(packing, net.i, net.j, net.image)
+        net = pairs_network(packing, net.i, net.j, net.image)
     if (net.zeta < 0.0).any():
         return Restored(None, s_total, net)
     return Restored(packing, s_total, net)
@@ -199,7 +201,7 @@ def _positive_definite(K):
     return bool(np.all(lu.U.diagonal() > 0))
 
 
-def _dof_scale(dof, dim, amin):
+def dof_scale(dof, dim, amin):
     """Trust-region unit of each reduced DOF: amin for translations, 1 rad for rotations."""
     scale = np.ones(dof.n_dof)
     for q in range(int(dof.ndof.max()) if dof.ndof.size else 0):
@@ -235,7 +237,7 @@ def _trial(current, dof, grow, amin, H, dQ, dt) -> Trial:
     step = max(np.abs(local[:, :d]).max() / amin, np.abs(local[:, d:]).max(), abs(dt))
     pred = dt + 0.5 * float(dQ @ (H @ dQ))
     moved = move_and_grow(current, local, dt, grow)
-    back = restore(moved, grow, _all_pairs(moved))
+    back = restore(moved, grow, all_pairs(moved))
     return Trial(back.packing, dt + back.log_scale, pred, step, local, back.net, back.log_scale,
                  moved)
 
@@ -261,7 +263,7 @@ def sqp(packing: Packing, contact_list, f0, grow, tol: float, max_iter: int, ami
     d = packing.dim
     pin = packing.periodic and not packing.frozen.any()
     dof = dof_model(packing, remove_global_translations=pin)
-    unit = _dof_scale(dof, d, amin)
+    unit = dof_scale(dof, d, amin)
     Dm = sp.diags(np.concatenate([1.0 / unit**2, [1.0]]))
     fmap = {}
     if f0 is not None:
@@ -272,7 +274,7 @@ def sqp(packing: Packing, contact_list, f0, grow, tol: float, max_iter: int, ami
         fmap = {pair_key(a, b, img): float(v)
                 for (a, b, img), v in zip(zip(net0.i, net0.j, net0.image), f0) if v > 0}
     current = packing
-    allnet = _all_pairs(current)
+    allnet = all_pairs(current)
     current, log_scale, allnet = restore(current, grow, allnet)  # (no-op: input checked)
     total = np.zeros((packing.n, local_width(d)))
     delta, mu = SQP_DELTA0, None
@@ -320,7 +322,7 @@ def sqp(packing: Packing, contact_list, f0, grow, tol: float, max_iter: int, ami
             # its nonlinearity at the trial point (curved constraints of weak contacts
             # otherwise cap the step through the restoration shrink)
             lin = net.zeta + A.T @ dQ + c * dt
-            bend = _pairs_network(moved, net.i, net.j, net.image).zeta - lin
+            bend = pairs_network(moved, net.i, net.j, net.image).zeta - lin
             qp2 = _solve_qp(Kq, k * (Jw @ (net.zeta + bend)[act]), A, c, net.zeta + bend, bound)
             if qp2 is not None:
                 t2 = _trial(current, dof, grow, amin, H, qp2[0], qp2[1])

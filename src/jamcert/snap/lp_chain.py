@@ -1,0 +1,311 @@
+"""The LP chain of the snap: contacts proposed from the gaps, then chained sparse LPs.
+
+For a packing without a contact list (e.g. from another tool), :func:`propose_contacts`
+finds the near-contact cluster in the distribution of ζ over the candidate pairs: a
+nearly jammed packing at reduced pressure p has its contacts open by ~1/p and the next
+pairs open by far more, so the sorted ζ show a break (the largest ratio between
+consecutive values beyond the fewest contacts a rigid backbone needs).
+
+:func:`lp_chain` then follows CALiPPSO (Artiaco, Díaz Hernández Rojas, Parisi &
+Ricci-Tersenghi, arXiv:2203.05654): each step linearises every near pair p (those
+proposed and any within a margin of the trust radius) and solves the sparse LP
+
+    maximise δt  subject to  ζ_p + ∇ζ_pᵀ δQ + c_p δt ≥ 0,   |δQ_k| ≤ ℓ u_k,  |δt| ≤ ℓ,
+
+with A = ∇_Q ζ the rigidity matrix (`jamcert.rigidity.assemble`), c = ∂ζ/∂t
+(:func:`jamcert.snap.newton.size_derivative`) and u_k the smallest semiaxis for a
+translation, 1 rad for a rotation.  It is the SQP's model (:mod:`jamcert.snap.sqp`)
+without the Hessian.  By LP duality its optimum is min_f fᵀζ over f ≥ 0, A f = 0,
+cᵀf = −1: the multipliers of the active pairs are the self-stress of Eq. (5).  The
+particles are moved (exact exponential chart) and grown, the exact ζ of every candidate
+pair is computed and the mobile particles are shrunk until none overlaps
+(:func:`jamcert.snap.sqp.restore`); a step whose actual gain falls short of the LP's
+prediction is rejected and ℓ shrinks.  When the LP's gain and the moves of the loaded
+particles are small, the active pairs and the multipliers go to the Newton polish
+(:func:`jamcert.snap.newton.newton_rounds`), so ζ = 0 holds to rounding.
+
+Only sparse factorisations run (HiGHS's simplex through `jamcert.opt.solve.solve_box_lp`
+and SuperLU in the polish).  May import: errors, tolerances, packing, geometry,
+rigidity, opt, and :mod:`jamcert.snap.newton`, :mod:`jamcert.snap.sqp`.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+import scipy.sparse as sp
+
+from ..errors import OverlapError, SnapError
+from ..geometry.contacts import ContactNetwork, pair_key
+from ..opt.solve import solve_box_lp
+from ..packing import Packing, dof_model, local_width
+from ..rigidity.assembly import assemble
+from ..tolerances import (
+    LP_ACCEPT_RATIO,
+    LP_ACTIVE,
+    LP_BREAK_MIN_RATIO,
+    LP_CLIMB_LPS,
+    LP_DELTA0_FACTOR,
+    LP_DONE_DT,
+    LP_MAX_OVERLAP,
+    LP_MIN_DELTA,
+    LP_NEAR_RADII,
+    LP_PROPOSE_MAX_ZETA,
+    LP_TOUCH_FLOOR,
+    SNAP_MAX_STEP,
+    SQP_GOOD_RATIO,
+)
+from .newton import NewtonRounds, move_and_grow, newton_rounds, size_derivative
+from .sqp import all_pairs, dof_scale, restore
+
+
+class Proposal(NamedTuple):
+    """Contacts proposed from the gaps by :func:`propose_contacts`.
+
+    Attributes
+    ----------
+    contacts : list of (i, j, image)
+        The near-contact cluster, in standard order.
+    zeta_max : float
+        Largest ζ in the cluster.
+    zeta_next : float or None
+        Smallest ζ beyond it (None: no other candidate pair).
+    zeta_min : float
+        Smallest ζ (negative: the input overlaps).
+    overlapping : int
+        Pairs with ζ < 0 (accepted down to ``LP_MAX_OVERLAP``).
+    few : int
+        Mobile particles with fewer than d + 1 proposed contacts (rattler candidates).
+    """
+
+    contacts: list
+    zeta_max: float
+    zeta_next: float | None
+    zeta_min: float
+    overlapping: int
+    few: int
+
+    def as_dict(self) -> dict:
+        """JSON-ready summary (the contacts as a count)."""
+        return {"proposed": len(self.contacts), "zeta_max": self.zeta_max,
+                "zeta_next": self.zeta_next, "zeta_min": self.zeta_min,
+                "overlapping": self.overlapping, "few_contacts": self.few}
+
+
+class ChainResult(NamedTuple):
+    """Outcome of :func:`lp_chain`.
+
+    Attributes
+    ----------
+    polish : NewtonRounds
+        The Newton polish from the chain's end point (the snapped packing).
+    displacement : (N, d + n_rot) float array
+        The chain's own local move (the polish's is in ``polish``).
+    log_scale : float
+        The chain's own change of log-size.
+    iterations : int
+        LPs solved.
+    history : list of tuple
+        One entry per LP: (LP's δt, actual gain, step, loaded move, ℓ, active pairs,
+        accepted, LP seconds).
+    contacts : list of (i, j, image)
+        The active pairs handed to the polish.
+    """
+
+    polish: NewtonRounds
+    displacement: np.ndarray
+    log_scale: float
+    iterations: int
+    history: list
+    contacts: list
+
+
+def pair_keys(net: ContactNetwork):
+    """Standard-order keys (`jamcert.geometry.contacts.pair_key`) of the pairs of ``net``."""
+    return [pair_key(a, b, g) for a, b, g in zip(net.i, net.j, net.image, strict=True)]
+
+
+def propose_contacts(packing: Packing, net: ContactNetwork | None = None) -> Proposal:
+    """The near-contact cluster of the candidate pairs (module docstring).
+
+    ζ below ``LP_TOUCH_FLOOR`` counts as touching (rounding of ζ makes the ratios of
+    tiny values meaningless).  The break is the largest ratio ζ_{k+1}/ζ_k among the
+    pairs with ζ < ``LP_PROPOSE_MAX_ZETA``, for k at least the d·n/2 contacts that n
+    mobile particles need to be rigid (minus d + 1 per rattler allowed: a tenth of
+    them); a ratio below ``LP_BREAK_MIN_RATIO`` is no break, and then every pair up to
+    ``LP_PROPOSE_MAX_ZETA`` is proposed.
+
+    Parameters
+    ----------
+    packing : Packing
+    net : ContactNetwork, optional
+        The candidate pairs with their exact ζ (default: :func:`jamcert.snap.sqp.all_pairs`).
+
+    Returns
+    -------
+    Proposal
+
+    Raises
+    ------
+    OverlapError
+        Some pair overlaps by more than ``LP_MAX_OVERLAP`` (ζ < −LP_MAX_OVERLAP).
+    SnapError
+        No candidate pair lies within ``LP_PROPOSE_MAX_ZETA``: nothing to snap.
+    """
+    net = all_pairs(packing) if net is None else net
+    z = net.zeta
+    bad = np.flatnonzero(z < -LP_MAX_OVERLAP)
+    if bad.size:
+        bad = bad[np.argsort(z[bad])]
+        pairs = [(int(net.i[k]), int(net.j[k]), net.image[k].tolist(), float(z[k])) for k in bad]
+        shown = ", ".join(f"({a}, {b}, image {n}): ζ = {v:.3g}" for a, b, n, v in pairs[:5])
+        raise OverlapError(f"snap_to_contact: {len(pairs)} pair(s) overlap by more than the "
+                           f"{LP_MAX_OVERLAP:g} the snap accepts: {shown}", pairs)
+    order = np.argsort(z)
+    zs = z[order]
+    near = int(np.searchsorted(zs, LP_PROPOSE_MAX_ZETA))
+    if near == 0:
+        raise SnapError(f"snap_to_contact: no pair lies within ζ < {LP_PROPOSE_MAX_ZETA:g}: "
+                        "the packing is not nearly jammed")
+    mobile = int((~packing.frozen).sum())
+    kmin = max(1, int(packing.dim * mobile * 0.9 / 2))
+    cut = near
+    if near > kmin:
+        zc = np.maximum(zs[:near + 1] if near < zs.size else zs[:near], LP_TOUCH_FLOOR)
+        ratio = zc[kmin:] / zc[kmin - 1:-1]
+        k = int(np.argmax(ratio))
+        if ratio[k] >= LP_BREAK_MIN_RATIO:
+            cut = kmin + k
+    chosen = order[:cut]
+    count = np.zeros(packing.n, dtype=np.int64)
+    np.add.at(count, net.i[chosen], 1)
+    np.add.at(count, net.j[chosen], 1)
+    few = int(((count < packing.dim + 1) & ~packing.frozen).sum())
+    contacts = [pair_key(net.i[k], net.j[k], net.image[k]) for k in chosen]
+    return Proposal(contacts, float(zs[cut - 1]), float(zs[cut]) if cut < zs.size else None,
+                    float(zs[0]), int((zs < 0).sum()), few)
+
+
+def _lp_step(current, dof, unit, grow, net, ell):
+    """Solve the LP (module docstring) on the pairs of ``net``; (δQ, δt, y) or None."""
+    system = assemble(current, net, dof)
+    A = system.A.tocsc()
+    c = size_derivative(current, net, grow)
+    n = A.shape[0]
+    G = sp.hstack([A.T, sp.csc_matrix(c[:, None])], format="csc")
+    cost = np.zeros(n + 1)
+    cost[-1] = -1.0
+    bound = np.concatenate([ell * unit, [ell]])
+    res = solve_box_lp(cost, G, -net.zeta, -bound, bound)
+    if res.status != "optimal":
+        return None, res
+    return (res.x[:n], float(res.x[n]), res.y), res
+
+
+def lp_chain(packing: Packing, proposed, grow, tol: float, max_iter: int, amin: float,
+             max_lps: int) -> ChainResult:
+    """Chained sparse LPs from ``packing`` to its jamming point, then the Newton polish.
+
+    Parameters
+    ----------
+    packing : Packing
+        The start; may overlap by up to ``LP_MAX_OVERLAP`` (the first step removes it).
+    proposed : list of (i, j, image)
+        Pairs always linearised (the proposed or listed contacts).
+    grow : (N,) bool array
+        The particles whose common log-size t is maximised.
+    tol, max_iter, amin :
+        As for :func:`jamcert.snap.newton.newton_rounds` (``max_iter``: the polish's).
+    max_lps : int
+        Most LPs.
+
+    Returns
+    -------
+    ChainResult
+
+    Raises
+    ------
+    SnapError
+        No jamming point within ``max_lps`` LPs, the trust radius collapsed, or the
+        size restoration failed.
+    """
+    d = packing.dim
+    pin = packing.periodic and not packing.frozen.any()
+    dof = dof_model(packing, remove_global_translations=pin)
+    unit = dof_scale(dof, d, amin)
+    keep = {pair_key(*cc) for cc in proposed}
+    current = packing
+    allnet = all_pairs(current)
+    listed = np.array([k in keep for k in pair_keys(allnet)], dtype=bool)
+    zmax = max(float(np.abs(allnet.zeta[listed]).max(initial=0.0)), LP_TOUCH_FLOOR)
+    ell = min(LP_DELTA0_FACTOR * zmax, SNAP_MAX_STEP)
+    total = np.zeros((packing.n, local_width(d)))
+    log_scale = 0.0
+    history, polish_error, last_active, climb = [], None, None, 0
+    for it in range(max_lps):
+        keys = pair_keys(allnet)
+        sel = np.flatnonzero((allnet.zeta < LP_NEAR_RADII * ell)
+                             | np.array([k in keep for k in keys], dtype=bool))
+        net = allnet.select(sel)
+        keys = [keys[k] for k in sel]
+        step_out, res = _lp_step(current, dof, unit, grow, net, ell)
+        if step_out is None:
+            ell *= 0.25
+            history.append((None, None, None, None, ell, 0, False, res.wall_time))
+            if ell < LP_MIN_DELTA:
+                break
+            continue
+        dQ, dt, y = step_out
+        local = dof.expand(dQ)
+        step = max(np.abs(local[:, :d]).max() / amin, np.abs(local[:, d:]).max(initial=0.0),
+                   abs(dt))
+        act = y > LP_ACTIVE * max(float(y.max(initial=0.0)), 1e-300)
+        loaded = np.zeros(packing.n, dtype=bool)
+        loaded[net.i[act]] = loaded[net.j[act]] = True
+        lmove = float(np.abs(local[loaded]).max(initial=0.0) / amin) if loaded.any() else 0.0
+        moved = move_and_grow(current, local, dt, grow)
+        back = restore(moved, grow, all_pairs(moved))
+        actual = dt + back.log_scale
+        # a step that only removes overlaps (δt ≤ 0) is accepted once restored; a growing
+        # one must keep most of its predicted gain (the nonlinearity is O(ℓ²))
+        accept = back.packing is not None and (dt <= 0 or actual >= LP_ACCEPT_RATIO * dt)
+        active = frozenset(k for k, a in zip(keys, act, strict=True) if a)
+        history.append((dt, actual, step, lmove, ell, int(act.sum()), bool(accept), res.wall_time))
+        if accept:
+            current, allnet = back.packing, back.net
+            log_scale += actual
+            total += local
+            # a climb: the loaded particles keep moving by the largest step allowed
+            climb = climb + 1 if ell >= SNAP_MAX_STEP and lmove >= 0.5 * ell else 0
+            if climb >= LP_CLIMB_LPS:
+                gains = [h[1] for h in history[-climb:]]
+                raise SnapError(
+                    f"snap_to_contact: the LP chain climbs steadily: {climb} LPs in a row moved "
+                    f"the loaded particles by the largest step ({SNAP_MAX_STEP:g} smallest "
+                    f"semiaxes) and grew them by {min(gains):.2g}–{max(gains):.2g} each in "
+                    f"log-size (total {log_scale:.3g} after {it + 1} LPs, largest move "
+                    f"{np.linalg.norm(total[:, :d], axis=1).max() / amin:.3g} smallest "
+                    "semiaxes): the packing is not near a jamming point (it can be compressed "
+                    "along a collective mode without overlap)")
+            if step >= 0.99 * ell and actual >= SQP_GOOD_RATIO * dt:
+                ell = min(2.0 * ell, SNAP_MAX_STEP)
+        else:
+            ell = 0.25 * min(ell, step)
+            if ell < LP_MIN_DELTA:
+                break
+            continue
+        if abs(dt) <= LP_DONE_DT and active == last_active:
+            contacts = sorted(active)
+            amap = dict(zip(keys, y, strict=True))
+            fa = np.array([amap[k] for k in contacts])
+            try:
+                out = newton_rounds(current, contacts, fa, grow, tol, max_iter, amin)
+            except SnapError as exc:  # not yet close enough: go on
+                polish_error = str(exc)
+            else:
+                return ChainResult(out, total, log_scale, it + 1, history, contacts)
+        last_active = active
+    raise SnapError(f"snap_to_contact: the LP chain found no jamming point after {len(history)} "
+                    f"LPs (trust radius {ell:.3g}; last Newton polish: "
+                    f"{polish_error or 'not tried'})")
