@@ -280,6 +280,9 @@ STAGES = {
 #: The stages split in two lists for two processes: certify's kernels / the generator's.
 _GROUPS = (("scenes-2d", "scenes-3d"), ("generate-2d", "generate-3d"))
 
+#: ``--only COMMAND``: the group that compiles that command's kernels.
+ONLY = {"certify": _GROUPS[0], "generate": _GROUPS[1]}
+
 
 def run_stages(names, stream=None) -> dict[str, float]:
     """Run the named :data:`STAGES` in this process, printing one line each; name -> seconds."""
@@ -294,7 +297,7 @@ def run_stages(names, stream=None) -> dict[str, float]:
     return times
 
 
-def warmup(jobs: int = 2, stream=None) -> dict[str, list[str]]:
+def warmup(jobs: int = 2, stream=None, only: str | None = None) -> dict[str, list[str]]:
     """Compile and cache every kernel real runs use (``jamcert warmup``).
 
     Parameters
@@ -302,6 +305,8 @@ def warmup(jobs: int = 2, stream=None) -> dict[str, list[str]]:
     jobs : {1, 2}
         1: every stage in this process; 2: certify's kernels and the generator's compiled
         side by side in two child processes (docs/first_run.md has both times).
+    only : {"certify", "generate"}, optional
+        Only that command's kernels (`ONLY`), in this process.
     stream : file, optional
         Where the progress goes (default ``sys.stderr``).
 
@@ -311,6 +316,9 @@ def warmup(jobs: int = 2, stream=None) -> dict[str, list[str]]:
         Cache folder -> the kernel index files in it afterwards (:func:`cached_kernels`).
     """
     stream = sys.stderr if stream is None else stream
+    if only is not None:
+        run_stages(ONLY[only], stream)
+        return cached_kernels()
     if jobs <= 1:
         run_stages([n for group in _GROUPS for n in group], stream)
         return cached_kernels()
@@ -332,6 +340,8 @@ def add_warmup_parser(subparsers):
     w.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1),
                    help="1: compile in this process; 2: certify's and generate's kernels side by side "
                         "(default: 2, or 1 on one core)")
+    w.add_argument("--only", choices=sorted(ONLY), default=None,
+                   help="compile only the kernels of this command (certify: ~half the time)")
     w.set_defaults(handler=run_warmup)
     return w
 
@@ -343,10 +353,12 @@ def run_warmup(args) -> int:
     if args.jobs not in (1, 2):
         raise InvalidPackingError(f"warmup: --jobs must be 1 or 2 (got {args.jobs})")
     err = sys.stderr
-    print(f"jamcert warmup: compiling the numba kernels {describe_cache()}, {args.jobs} process(es)",
+    procs = 1 if args.only else args.jobs
+    what = "the numba kernels" if args.only is None else f"the numba kernels of {args.only}"
+    print(f"jamcert warmup: compiling {what} {describe_cache()}, {procs} process(es)",
           file=err, flush=True)
     t0 = time.perf_counter()
-    found = warmup(jobs=args.jobs, stream=err)
+    found = warmup(jobs=args.jobs, stream=err, only=args.only)
     n = sum(len(v) for v in found.values())
     print(f"jamcert warmup: done in {time.perf_counter() - t0:.1f} s; {n} kernels cached in "
           f"{len(found)} folders" if n else "jamcert warmup: done, but no kernel cache was written "
