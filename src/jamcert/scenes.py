@@ -468,7 +468,7 @@ def rectangular_lattice(nx=6, ny=6, alpha=2.0, r=1.0, periodic=False):
                    frozen=frozen, contacts=contacts)
 
 
-def periodic_rectangular_lattice(nx=6, ny=6, alpha=1.5, r=1.0):
+def periodic_rectangular_lattice(nx=4, ny=4, alpha=1.5, r=1.0):
     """The rectangular lattice of ellipses in a periodic box, nothing frozen: not jammed.
 
     Source: the lattice of Appendix A / Fig. 17 of Donev et al. 2007
@@ -476,8 +476,8 @@ def periodic_rectangular_lattice(nx=6, ny=6, alpha=1.5, r=1.0):
     translation is pinned), M = 2·nx·ny, N_stresses = nx + ny (one per row and column
     chain), N_floppy = nx·ny + nx + ny − 2 (the rotations and the row and column slides).
     Several self-stresses and none blocks every floppy mode (the pre-stress SDP has t* < 0:
-    −1.18 for the defaults): the tip stresses of the rows cannot block the sliding of the
-    rows against each other, whose flat contacts open at second order.  Whether a single
+    −1.10 for the 4×4 default, −1.18 for 6×6): the tip stresses of the rows cannot block
+    the sliding of the rows against each other, whose flat contacts open at second order.  Whether a single
     Q̇ opens every contact is the question of LP (18): directions from the SDP's dual give
     one (docs/lp_sdp.md).
 
@@ -788,7 +788,7 @@ SCENES: dict[str, Scene] = {
                                  "Fig. 17 / App. A: 6x6 rectangular lattice of ellipses "
                                  "(alpha=2), boundary frozen, Z=4"),
     "periodic_rectangular_lattice": Scene(periodic_rectangular_lattice, "not_jammed", 2,
-                                          "periodic 6x6 rectangular lattice of ellipses (alpha=1.5), "
+                                          "periodic 4x4 rectangular lattice of ellipses (alpha=1.5), "
                                           "nothing frozen: rows and columns slide"),
     "ellipse_among_four": Scene(ellipse_among_four, "jammed", 2,
                                 "App. A: ellipse among 4 fixed ones, 2 flat + 2 curved contacts"),
