@@ -168,11 +168,19 @@ def test_inconsistent_network_raises():
     assert res.zeta_after <= 1e-13 and res.scale == pytest.approx(1 / (1 - 1e-4), rel=1e-12)
 
 
-def test_bad_input():
+def test_no_contact_list_at_the_jamming_point():
+    """Without a contact list the snap proposes the touching pairs (issue 13); Fig. 5 is at
+    its jamming point already, so the Newton polish returns it unchanged."""
     pk = scene("fig5")
-    with pytest.raises(InvalidPackingError, match="contacts"):
-        snap_to_contact(pk.replace(contacts=None))
-    pk = with_contacts(pk)
+    res = snap_to_contact(pk.replace(contacts=None))
+    assert res.method == "lp" and res.proposal["proposed"] == 3 and res.lp_iterations == 0
+    assert res.scale == pytest.approx(1.0, abs=1e-14)
+    np.testing.assert_allclose(res.packing.centers, pk.centers, atol=1e-14)
+    assert {tuple(c[:2]) for c in res.packing.contacts} == {tuple(c[:2]) for c in pk.contacts}
+
+
+def test_bad_input():
+    pk = with_contacts(scene("fig5"))
     with pytest.raises(InvalidPackingError, match="tol"):
         snap_to_contact(pk, tol=0.0)
     with pytest.raises(InvalidPackingError, match="max_iter"):

@@ -125,7 +125,7 @@ def test_method_checks():
         snap_to_contact(p, method="newton")
 
 
-@pytest.mark.slow
+@pytest.mark.heavy  # 150-390 s on 2 cores: run with `python3 -m pytest -m heavy` (docs/snap.md)
 def test_packing_generation_file_is_snapped_or_refused_with_evidence():
     p = load_packing_generation(DATA)
     try:

@@ -53,6 +53,7 @@ from ..tolerances import (
     LP_NEAR_RADII,
     LP_PROPOSE_MAX_ZETA,
     LP_TOUCH_FLOOR,
+    POLISH_ZETA,
     SNAP_MAX_STEP,
     SQP_GOOD_RATIO,
 )
@@ -243,6 +244,16 @@ def lp_chain(packing: Packing, proposed, grow, tol: float, max_iter: int, amin: 
     total = np.zeros((packing.n, local_width(d)))
     log_scale = 0.0
     history, polish_error, last_active, climb = [], None, None, 0
+    if float(np.abs(allnet.zeta[listed]).max(initial=0.0)) <= POLISH_ZETA:
+        # the proposed contacts touch already: the packing sits at (or within rounding of)
+        # the jamming point of that network, where the LP gains nothing at first order and
+        # would only slide along floppy modes (Fig. 5); the Newton polish decides directly
+        try:
+            out = newton_rounds(packing, sorted(keep), None, grow, tol, max_iter, amin)
+        except SnapError as exc:
+            polish_error = str(exc)
+        else:
+            return ChainResult(out, total, 0.0, 0, history, sorted(keep))
     for it in range(max_lps):
         keys = pair_keys(allnet)
         sel = np.flatnonzero((allnet.zeta < LP_NEAR_RADII * ell)
