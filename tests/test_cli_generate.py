@@ -103,6 +103,12 @@ def test_max_collisions_is_a_budget_and_exit_3(tmp_path, capsys):
     assert st["target_missed"]["pressure_reached"] == st["pressure"] < 1e6
     assert st["z_mean"] is None and st["n_contacts"] is None
     assert load_packing(out).contacts is None
+    # the packing file itself says so (metadata.generate), without the --forces statistics
+    from jamcert.io.native import read_packing
+
+    meta = read_packing(out).metadata["generate"]
+    assert meta["reached_target"] is False and meta["stop_reason"] == "max_collisions"
+    assert meta["target_pressure"] == 1e6 and meta["pressure"] == st["pressure"]
 
 
 def test_a_gas_gets_pressure_and_phi_not_contacts(tmp_path, capsys):

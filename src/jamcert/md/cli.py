@@ -226,7 +226,7 @@ def run_generate(args):
             summary["phi"] = packing.volume_fraction()
     elif args.snap:
         print("jamcert generate: warning: not snapped: no contact network", file=sys.stderr)
-    write_packing(packing, args.output)
+    write_packing(packing, args.output, metadata=run_metadata(args, summary))
     if args.forces:
         with atomic_write(args.forces, "w", encoding="utf-8") as fh:
             json.dump({"contacts": [[i, j, list(n)] for i, j, n in contacts],
@@ -301,6 +301,18 @@ def _interrupted(args, exc):
     return code
 
 
-def write_packing(packing, path):
+def write_packing(packing, path, metadata=None):
     """Write the packing with its contacts atomically (jamcert.io's native writer)."""
-    save_packing(packing, path)
+    save_packing(packing, path, metadata=metadata)
+
+
+def run_metadata(args, summary) -> dict:
+    """The packing file's ``metadata.generate``: how the run ended, so that a file from a run
+    that missed its target says so (``reached_target``, the pressure and φ reached, what was
+    missed) without its ``--forces`` statistics."""
+    keys = ("reached_target", "stop_reason", "target_missed", "pressure", "pressure_final", "phi",
+            "collisions", "seed")
+    return {"generate": json_ready({"n": args.n, "dim": args.dim, "ratio": args.ratio,
+                                    "mixture": args.mixture, "target_pressure": args.pressure,
+                                    "target_density": args.density,
+                                    **{k: summary.get(k) for k in keys if k in summary}})}
