@@ -105,10 +105,16 @@ def canonical_pairs(i, j, image):
     return i, j, image
 
 
+def pair_keys(i, j, image):
+    """Hashable standard-order keys (i, j, image tuple) of many pairs (`canonical_pairs`),
+    vectorised: the snap looks up every candidate pair in every iteration."""
+    ci, cj, cn = canonical_pairs(i, j, image)
+    return list(zip(ci.tolist(), cj.tolist(), map(tuple, cn.tolist()), strict=True))
+
+
 def pair_key(i, j, image):
     """Hashable standard-order key (i, j, image tuple) of one pair (see `canonical_pairs`)."""
-    ci, cj, cn = canonical_pairs([i], [j], [tuple(int(v) for v in image)])
-    return int(ci[0]), int(cj[0]), tuple(int(v) for v in cn[0])
+    return pair_keys([i], [j], [tuple(int(v) for v in image)])[0]
 
 
 def remove_rattlers(n, dim, ci, cj, frozen):

@@ -231,7 +231,7 @@ def snap_to_contact(packing: Packing, *, contacts=None, forces=None, tol: float 
         if not contact_list:
             contact_list, proposal = prop.contacts, prop.as_dict()
         keys = {pair_key(*cc) for cc in contact_list}
-        listed = [k in keys for k in snap_lp.pair_keys(allnet)]
+        listed = [k in keys for k in snap_lp.net_keys(allnet)]
         before = float(np.abs(allnet.zeta[np.array(listed, dtype=bool)]).max(initial=0.0))
         chain = snap_lp.lp_chain(packing, contact_list, grow, tol, max_iter, amin, lp_max_iter)
         out, lp_iters = chain.polish, chain.iterations

@@ -37,7 +37,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..errors import OverlapError, SnapError
-from ..geometry.contacts import ContactNetwork, pair_key
+from ..geometry.contacts import ContactNetwork, pair_key, pair_keys
 from ..opt.solve import solve_box_lp
 from ..packing import Packing, dof_model, local_width
 from ..rigidity.assembly import assemble
@@ -122,9 +122,9 @@ class ChainResult(NamedTuple):
     contacts: list
 
 
-def pair_keys(net: ContactNetwork):
-    """Standard-order keys (`jamcert.geometry.contacts.pair_key`) of the pairs of ``net``."""
-    return [pair_key(a, b, g) for a, b, g in zip(net.i, net.j, net.image, strict=True)]
+def net_keys(net: ContactNetwork):
+    """Standard-order keys (`jamcert.geometry.contacts.pair_keys`) of the pairs of ``net``."""
+    return pair_keys(net.i, net.j, net.image)
 
 
 def propose_contacts(packing: Packing, net: ContactNetwork | None = None) -> Proposal:
@@ -183,7 +183,7 @@ def propose_contacts(packing: Packing, net: ContactNetwork | None = None) -> Pro
     np.add.at(count, net.i[chosen], 1)
     np.add.at(count, net.j[chosen], 1)
     few = int(((count < packing.dim + 1) & ~packing.frozen).sum())
-    contacts = [pair_key(net.i[k], net.j[k], net.image[k]) for k in chosen]
+    contacts = pair_keys(net.i[chosen], net.j[chosen], net.image[chosen])
     return Proposal(contacts, float(zs[cut - 1]), float(zs[cut]) if cut < zs.size else None,
                     float(zs[0]), int((zs < 0).sum()), few)
 
@@ -238,7 +238,7 @@ def lp_chain(packing: Packing, proposed, grow, tol: float, max_iter: int, amin: 
     keep = {pair_key(*cc) for cc in proposed}
     current = packing
     allnet = all_pairs(current)
-    listed = np.array([k in keep for k in pair_keys(allnet)], dtype=bool)
+    listed = np.array([k in keep for k in net_keys(allnet)], dtype=bool)
     zmax = max(float(np.abs(allnet.zeta[listed]).max(initial=0.0)), LP_TOUCH_FLOOR)
     ell = min(LP_DELTA0_FACTOR * zmax, SNAP_MAX_STEP)
     total = np.zeros((packing.n, local_width(d)))
@@ -255,7 +255,7 @@ def lp_chain(packing: Packing, proposed, grow, tol: float, max_iter: int, amin: 
         else:
             return ChainResult(out, total, 0.0, 0, history, sorted(keep))
     for it in range(max_lps):
-        keys = pair_keys(allnet)
+        keys = net_keys(allnet)
         sel = np.flatnonzero((allnet.zeta < LP_NEAR_RADII * ell)
                              | np.array([k in keep for k in keys], dtype=bool))
         net = allnet.select(sel)

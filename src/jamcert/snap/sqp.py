@@ -31,7 +31,13 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from ..errors import SnapError
-from ..geometry.contacts import ContactNetwork, candidate_pairs, contact_network, pair_geometry, pair_key
+from ..geometry.contacts import (
+    ContactNetwork,
+    candidate_pairs,
+    contact_network,
+    pair_geometry,
+    pair_keys,
+)
 from ..opt.solve import solve_qp
 from ..packing import Packing, dof_model, local_width
 from ..rigidity.assembly import assemble
@@ -271,8 +277,7 @@ def sqp(packing: Packing, contact_list, f0, grow, tol: float, max_iter: int, ami
         net0 = contact_network(sub, check_overlaps=False)
         c0 = size_derivative(sub, net0, grow)
         f0 = -np.asarray(f0, dtype=float) / float(c0 @ f0)
-        fmap = {pair_key(a, b, img): float(v)
-                for (a, b, img), v in zip(zip(net0.i, net0.j, net0.image), f0) if v > 0}
+        fmap = {k: float(v) for k, v in zip(pair_keys(net0.i, net0.j, net0.image), f0) if v > 0}
     current = packing
     allnet = all_pairs(current)
     current, log_scale, allnet = restore(current, grow, allnet)  # (no-op: input checked)
@@ -281,10 +286,10 @@ def sqp(packing: Packing, contact_list, f0, grow, tol: float, max_iter: int, ami
     history, stable, last_active, polish_error, polishes = [], 0, None, None, 0
     for it in range(sqp_max_iter):
         sel = np.flatnonzero((allnet.zeta < max(SQP_NEAR, SQP_NEAR_RADII * delta))
-                             | np.array([pair_key(a, b, g) in fmap for a, b, g in
-                                         zip(allnet.i, allnet.j, allnet.image)], dtype=bool))
+                             | np.array([k in fmap for k in pair_keys(allnet.i, allnet.j, allnet.image)],
+                                        dtype=bool))
         net = allnet.select(sel)
-        keys = [pair_key(a, b, g) for a, b, g in zip(net.i, net.j, net.image)]
+        keys = pair_keys(net.i, net.j, net.image)
         system = assemble(current, net, dof)
         A = system.A.tocsc()
         c = size_derivative(current, net, grow)
