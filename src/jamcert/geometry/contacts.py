@@ -94,7 +94,9 @@ def canonical_pairs(i, j, image):
     """
     i = np.array(i, dtype=np.int64, copy=True)
     j = np.array(j, dtype=np.int64, copy=True)
-    image = np.array(image, dtype=np.int64, copy=True).reshape(i.shape[0], -1)
+    image = np.array(image, dtype=np.int64, copy=True)
+    if image.ndim != 2:  # a list of image tuples; none at all has no width
+        image = image.reshape(i.shape[0], -1) if i.shape[0] else np.zeros((0, 0), np.int64)
     flip = i > j
     same = i == j
     if same.any() and image.shape[1]:
@@ -308,8 +310,7 @@ def _merge_duplicate_contacts(packing):
     orientation); an `InputWarning` names the merged entries.  [i, j, n] and [j, i, −n] are
     the same pair: counted twice they would double its stress and change the verdict."""
     seen, keep, merged = {}, [], []
-    for k, (a, b, n) in enumerate(packing.contacts):
-        key = pair_key(a, b, n)
+    for k, ((a, b, n), key) in enumerate(zip(packing.contacts, _contact_keys(packing), strict=True)):
         if key in seen:
             merged.append(f"[{k}] = [{seen[key]}] {list(key[:2]) + [list(key[2])]}")
         else:
@@ -325,8 +326,13 @@ def _merge_duplicate_contacts(packing):
 
 def _match_explicit(packing, ci, cj, cn):
     """Index of each explicit contact among the candidates (−1 when absent)."""
-    lookup = {(int(a), int(b), tuple(int(v) for v in n)): k for k, (a, b, n) in enumerate(zip(ci, cj, cn))}
-    out = []
-    for a, b, n in packing.contacts:
-        out.append(lookup.get(pair_key(a, b, n), -1))
-    return np.array(out, dtype=np.int64)
+    lookup = {key: k for k, key in enumerate(pair_keys(ci, cj, cn))}
+    return np.array([lookup.get(key, -1) for key in _contact_keys(packing)], dtype=np.int64)
+
+
+def _contact_keys(packing):
+    """Standard-order keys of the packing's explicit contacts (`pair_keys`)."""
+    contacts = packing.contacts
+    if not contacts:
+        return []
+    return pair_keys([c[0] for c in contacts], [c[1] for c in contacts], [c[2] for c in contacts])
