@@ -95,20 +95,12 @@ def build_parser():
 
     sub.add_parser("scenes", parents=[debug], help="list the built-in scenes",
                    description="List the built-in scenes with their expected verdicts.")
-    try:
-        from .md.cli import add_generate_parser
-    except ImportError:  # the generator is optional at import time
-        add_generate_parser = None
-    if add_generate_parser is not None:
-        g = add_generate_parser(sub)
-        g.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
-                       help="show the traceback of an internal failure")
+    from .md.cli import add_generate_parser
     from .warmup import add_warmup_parser
 
-    w = add_warmup_parser(sub)
-    if w is not None and not any("--debug" in a.option_strings for a in w._actions):
-        w.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
-                       help="show the traceback of an internal failure")
+    for added in (add_generate_parser(sub), add_warmup_parser(sub)):
+        added.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
+                           help="show the traceback of an internal failure")
     return ap
 
 
