@@ -361,6 +361,17 @@ IV_NEWTON_RADIUS_GROWTH = 1000.0
 
 IV_NEWTON_TRIES = 4
 
+# ──── Sparse solves ───────────────────────────────────────────────────────────
+
+#: A solve by the unpivoted LDLᵀ (jamcert.rigidity.ldl) is accepted at this normwise
+#: backward error after refinement; SuperLU with partial pivoting reaches ~1e-16 on the
+#: snap's KKT matrices (measured: 1.7e-12 relative residual, i.e. backward error ≲ 1e-15).
+LDL_BACKWARD_RTOL = 1e-14
+
+#: Iterative-refinement steps on the LDLᵀ answer (measured: 3 bring the KKT matrix of
+#: 1000 MD spheres from a residual of 1.3e-3 to 4e-12).
+LDL_REFINE_STEPS = 6
+
 # ──── Snap ────────────────────────────────────────────────────────────────────
 
 #: Converged when every contact has |ζ| ≤ tol and ‖A f‖ ≤ tol · ‖|A| |f|‖.
@@ -489,6 +500,22 @@ LP_ACCEPT_RATIO = 0.1
 #: The chain polishes (Newton on the active pairs) once the LP predicts a gain below this
 #: in log-size and the active set is that of the previous LP.
 LP_DONE_DT = 1e-9
+
+#: ... and the LP's δt is at most LP_DONE_SLOPE × ℓ: near a jamming point the LP gains
+#: O(gaps) whatever ℓ, while along a growth flex δt ∝ ℓ (3e-3 ℓ measured on the
+#: packing-generation file, where polishing at δt ≤ 1e-9 during the ramp of ℓ cost 52 s
+#: of failing Newton steps).
+LP_DONE_SLOPE = 1e-4
+
+#: LPs between two polish attempts after a failed one (each costs a few KKT
+#: factorisations).
+LP_REPOLISH_LPS = 4
+
+#: ℓ grows by LP_FAST_GROWTH (instead of 2) after a step at the boundary whose gain kept
+#: LP_LINEAR_RATIO of the LP's prediction: the model is linear at that scale, and ℓ starts
+#: at the gaps (1e-10) while the moves to a jamming point may be 1e-2.
+LP_FAST_GROWTH = 8.0
+LP_LINEAR_RATIO = 0.9
 
 #: Trust radius below which the LP chain gives up.
 LP_MIN_DELTA = 1e-13

@@ -21,7 +21,13 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from ..errors import InputWarning, InvalidPackingError, OverlapError
-from ..tolerances import DEFAULT_CONTACT_TOL, NEAR_MARGIN
+from ..tolerances import (
+    DEFAULT_CONTACT_TOL,
+    LP_BREAK_MIN_RATIO,
+    LP_PROPOSE_MAX_ZETA,
+    LP_TOUCH_FLOOR,
+    NEAR_MARGIN,
+)
 from .pw import pw_contact_batch, raise_for_flags
 
 
@@ -144,6 +150,45 @@ def remove_rattlers(n, dim, ci, cj, frozen):
             return rattler, keep
         rattler |= new
         keep &= ~(rattler[ci] | rattler[cj])
+
+
+def backbone_contacts(dim, mobile) -> int:
+    """The fewest contacts a rigid backbone of ``mobile`` particles needs, d·n/2, less a
+    tenth for rattlers (at least 1): below it a network cannot be jammed (Section III)."""
+    return max(1, int(dim * mobile * 0.9 / 2))
+
+
+def near_contact_cluster(zeta_sorted, kmin) -> int:
+    """How many of the smallest ζ form the near-contact cluster of a nearly jammed packing.
+
+    A packing at reduced pressure p has its contacts open by ~1/p and the next pairs by
+    far more, so the sorted ζ show a break: the largest ratio ζ_{k+1}/ζ_k among the pairs
+    with ζ < ``LP_PROPOSE_MAX_ZETA``, for k ≥ ``kmin`` (:func:`backbone_contacts`).  ζ
+    below ``LP_TOUCH_FLOOR`` counts as touching (ratios at the rounding level of ζ mean
+    nothing); a ratio below ``LP_BREAK_MIN_RATIO`` is no break, and then every pair up to
+    ``LP_PROPOSE_MAX_ZETA`` is in the cluster.
+
+    Parameters
+    ----------
+    zeta_sorted : (K,) float array
+        ζ of the candidate pairs, ascending.
+    kmin : int
+        The fewest pairs the cluster may hold.
+
+    Returns
+    -------
+    int
+        The cluster's size (0: no pair within ``LP_PROPOSE_MAX_ZETA``).
+    """
+    zs = np.asarray(zeta_sorted, dtype=float)
+    near = int(np.searchsorted(zs, LP_PROPOSE_MAX_ZETA))
+    kmin = max(1, int(kmin))
+    if near <= kmin:
+        return near
+    zc = np.maximum(zs[:near + 1] if near < zs.size else zs[:near], LP_TOUCH_FLOOR)
+    ratio = zc[kmin:] / zc[kmin - 1:-1]
+    k = int(np.argmax(ratio))
+    return kmin + k if ratio[k] >= LP_BREAK_MIN_RATIO else near
 
 
 def _image_shifts(box, cutoff):

@@ -28,7 +28,7 @@ import numpy as np
 
 from ..errors import InvalidPackingError, SnapError
 from ..geometry.contacts import contact_network, pair_key
-from ..packing import Packing, dof_model, local_width
+from ..packing import Packing, dof_model
 from ..rigidity.assembly import assemble
 from ..tolerances import SNAP_TOL
 from . import lp_chain as snap_lp
@@ -87,7 +87,8 @@ class SnapResult:
     sqp_iterations : int
         QPs solved (0 for Newton); ``iterations`` then counts the Newton polish.
     newton_error : str or None
-        With ``method="auto"``, why Newton failed before the SQP took over.
+        With ``method="auto"``, why the methods tried before failed (Newton; then the
+        LP chain, when the SQP produced the result).
     lp_iterations : int
         LPs solved by the LP chain (0 otherwise); ``iterations`` then counts the polish.
     proposal : dict or None
@@ -160,9 +161,10 @@ def snap_to_contact(packing: Packing, *, contacts=None, forces=None, tol: float 
         step.  Once its active set is stable and its steps small, the active pairs
         (as contacts) and the QP duals (as forces) go to the Newton polish, so ζ = 0
         holds exactly; the contact list may then differ from the input one
-        (``dropped``/``added``).  ``"auto"`` (default): Newton, then the SQP from the
-        input packing when Newton raises :class:`SnapError`; on a packing without
-        contacts, ``"lp"``.  ``"lp"``: chained sparse LPs (CALiPPSO; max δt s.t.
+        (``dropped``/``added``).  ``"auto"`` (default): Newton; when it raises
+        :class:`SnapError`, the LP chain from the input packing, and when that fails
+        too, the SQP; on a packing without contacts, ``"lp"``.  ``"lp"``: chained
+        sparse LPs (CALiPPSO; max δt s.t.
         ζ_p + ∇ζ_pᵀ δQ + c_p δt ≥ 0 over every near pair, in a trust region), each step
         moved with the exact ζ and restored overlap-free, then the Newton polish on the
         LP's active pairs (:mod:`jamcert.snap.lp_chain`).
@@ -222,47 +224,59 @@ def snap_to_contact(packing: Packing, *, contacts=None, forces=None, tol: float 
                                       f"{forces.shape})")
     grow = ~packing.frozen
     amin = float(packing.semiaxes.min())
-    proposal, lp_iters = None, 0
     if lp_route:
         # small overlaps are input here (packings of other tools): the proposal checks
         # them against LP_MAX_OVERLAP instead of the contact tolerance
         allnet = snap_sqp.all_pairs(packing)
-        prop = snap_lp.propose_contacts(packing, allnet)
+        proposal = None
         if not contact_list:
+            prop = snap_lp.propose_contacts(packing, allnet)
             contact_list, proposal = prop.contacts, prop.as_dict()
-        keys = {pair_key(*cc) for cc in contact_list}
-        listed = [k in keys for k in snap_lp.net_keys(allnet)]
-        before = float(np.abs(allnet.zeta[np.array(listed, dtype=bool)]).max(initial=0.0))
-        chain = snap_lp.lp_chain(packing, contact_list, grow, tol, max_iter, amin, lp_max_iter)
-        out, lp_iters = chain.polish, chain.iterations
-        return _result(packing, contact_list, out, chain.displacement, chain.log_scale, before,
-                       amin, tol, "lp", 0, None, lp_iters, proposal)
+        return _lp_result(packing, allnet, contact_list, grow, tol, max_iter, amin, lp_max_iter,
+                          proposal, None)
     net0 = contact_network(packing)  # raises OverlapError on an overlapping input
     before = float(np.abs(net0.zeta).max())
-    newton_error, used, sqp_iters = None, "newton", 0
-    total_sqp = np.zeros((packing.n, local_width(packing.dim)))
-    log_sqp = 0.0
-    out = None
     if method in ("auto", "newton"):
         try:
             out = newton_rounds(packing, contact_list, forces, grow, tol, max_iter, amin)
         except SnapError as exc:
             if method == "newton":
                 raise
-            newton_error = str(exc)
-    if out is None:
-        used = "sqp"
+            errors = [f"Newton: {exc}"]
+        else:
+            return _result(packing, contact_list, out, 0.0, 0.0, before, amin, tol, "newton", 0,
+                           None, 0, None)
+    else:
+        errors = []
+    if method == "auto":
+        # the LP chain next: sparse LPs, measured 10-100x cheaper than the SQP's QPs on
+        # sphere packings (docs/snap.md); the SQP, with its Hessian, is the last resort
         try:
-            climb = snap_sqp.sqp(packing, contact_list, forces, grow, tol, max_iter, amin,
-                                 sqp_max_iter)
+            return _lp_result(packing, snap_sqp.all_pairs(packing), contact_list, grow, tol,
+                              max_iter, amin, lp_max_iter, None, "; ".join(errors))
         except SnapError as exc:
-            if newton_error is None:
-                raise
-            raise SnapError(f"{exc}; Newton failed before: {newton_error}") from None
-        out, total_sqp, log_sqp, sqp_iters = (climb.polish, climb.displacement,
-                                              climb.log_scale, climb.iterations)
-    return _result(packing, contact_list, out, total_sqp, log_sqp, before, amin, tol, used,
-                   sqp_iters, newton_error, 0, None)
+            errors.append(f"LP chain: {exc}")
+    try:
+        climb = snap_sqp.sqp(packing, contact_list, forces, grow, tol, max_iter, amin,
+                             sqp_max_iter)
+    except SnapError as exc:
+        if not errors:
+            raise
+        raise SnapError(f"{exc}; before: " + "; ".join(errors)) from None
+    return _result(packing, contact_list, climb.polish, climb.displacement, climb.log_scale,
+                   before, amin, tol, "sqp", climb.iterations, "; ".join(errors) or None, 0, None)
+
+
+def _lp_result(packing, allnet, contact_list, grow, tol, max_iter, amin, lp_max_iter, proposal,
+               newton_error) -> SnapResult:
+    """The LP chain (:func:`jamcert.snap.lp_chain.lp_chain`) from ``packing`` with
+    ``contact_list`` always linearised, and its SnapResult."""
+    keys = {pair_key(*cc) for cc in contact_list}
+    listed = np.array([k in keys for k in snap_lp.net_keys(allnet)], dtype=bool)
+    before = float(np.abs(allnet.zeta[listed]).max(initial=0.0))
+    chain = snap_lp.lp_chain(packing, contact_list, grow, tol, max_iter, amin, lp_max_iter)
+    return _result(packing, contact_list, chain.polish, chain.displacement, chain.log_scale,
+                   before, amin, tol, "lp", 0, newton_error, chain.iterations, proposal)
 
 
 def _result(packing, contact_list, out, total_pre, log_pre, before, amin, tol, used, sqp_iters,

@@ -25,8 +25,9 @@ particles are small, the active pairs and the multipliers go to the Newton polis
 (:func:`jamcert.snap.newton.newton_rounds`), so ζ = 0 holds to rounding.
 
 Only sparse factorisations run (HiGHS's simplex through `jamcert.opt.solve.solve_box_lp`
-and SuperLU in the polish).  May import: errors, tolerances, packing, geometry,
-rigidity, opt, and :mod:`jamcert.snap.newton`, :mod:`jamcert.snap.sqp`.
+and the sparse LDLᵀ of `jamcert.rigidity.ldl` in the polish).  May import: errors,
+tolerances, packing, geometry, rigidity, opt, and :mod:`jamcert.snap.newton`,
+:mod:`jamcert.snap.sqp`.
 """
 
 from __future__ import annotations
@@ -37,21 +38,30 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..errors import OverlapError, SnapError
-from ..geometry.contacts import ContactNetwork, pair_key, pair_keys
+from ..geometry.contacts import (
+    ContactNetwork,
+    backbone_contacts,
+    near_contact_cluster,
+    pair_key,
+    pair_keys,
+)
 from ..opt.solve import solve_box_lp
 from ..packing import Packing, dof_model, local_width
 from ..rigidity.assembly import assemble
 from ..tolerances import (
     LP_ACCEPT_RATIO,
     LP_ACTIVE,
-    LP_BREAK_MIN_RATIO,
     LP_CLIMB_LPS,
     LP_DELTA0_FACTOR,
     LP_DONE_DT,
+    LP_DONE_SLOPE,
+    LP_FAST_GROWTH,
+    LP_LINEAR_RATIO,
     LP_MAX_OVERLAP,
     LP_MIN_DELTA,
     LP_NEAR_RADII,
     LP_PROPOSE_MAX_ZETA,
+    LP_REPOLISH_LPS,
     LP_TOUCH_FLOOR,
     POLISH_ZETA,
     SNAP_MAX_STEP,
@@ -128,14 +138,11 @@ def net_keys(net: ContactNetwork):
 
 
 def propose_contacts(packing: Packing, net: ContactNetwork | None = None) -> Proposal:
-    """The near-contact cluster of the candidate pairs (module docstring).
+    """The near-contact cluster of the candidate pairs, as contacts to snap.
 
-    ζ below ``LP_TOUCH_FLOOR`` counts as touching (rounding of ζ makes the ratios of
-    tiny values meaningless).  The break is the largest ratio ζ_{k+1}/ζ_k among the
-    pairs with ζ < ``LP_PROPOSE_MAX_ZETA``, for k at least the d·n/2 contacts that n
-    mobile particles need to be rigid (minus d + 1 per rattler allowed: a tenth of
-    them); a ratio below ``LP_BREAK_MIN_RATIO`` is no break, and then every pair up to
-    ``LP_PROPOSE_MAX_ZETA`` is proposed.
+    The cluster is :func:`jamcert.geometry.contacts.near_contact_cluster` over the exact ζ
+    of the candidate pairs, with at least the contacts a rigid backbone of the mobile
+    particles needs (:func:`jamcert.geometry.contacts.backbone_contacts`).
 
     Parameters
     ----------
@@ -165,19 +172,10 @@ def propose_contacts(packing: Packing, net: ContactNetwork | None = None) -> Pro
                            f"{LP_MAX_OVERLAP:g} the snap accepts: {shown}", pairs)
     order = np.argsort(z)
     zs = z[order]
-    near = int(np.searchsorted(zs, LP_PROPOSE_MAX_ZETA))
-    if near == 0:
+    cut = near_contact_cluster(zs, backbone_contacts(packing.dim, int((~packing.frozen).sum())))
+    if cut == 0:
         raise SnapError(f"snap_to_contact: no pair lies within ζ < {LP_PROPOSE_MAX_ZETA:g}: "
                         "the packing is not nearly jammed")
-    mobile = int((~packing.frozen).sum())
-    kmin = max(1, int(packing.dim * mobile * 0.9 / 2))
-    cut = near
-    if near > kmin:
-        zc = np.maximum(zs[:near + 1] if near < zs.size else zs[:near], LP_TOUCH_FLOOR)
-        ratio = zc[kmin:] / zc[kmin - 1:-1]
-        k = int(np.argmax(ratio))
-        if ratio[k] >= LP_BREAK_MIN_RATIO:
-            cut = kmin + k
     chosen = order[:cut]
     count = np.zeros(packing.n, dtype=np.int64)
     np.add.at(count, net.i[chosen], 1)
@@ -243,7 +241,7 @@ def lp_chain(packing: Packing, proposed, grow, tol: float, max_iter: int, amin: 
     ell = min(LP_DELTA0_FACTOR * zmax, SNAP_MAX_STEP)
     total = np.zeros((packing.n, local_width(d)))
     log_scale = 0.0
-    history, polish_error, last_active, climb = [], None, None, 0
+    history, polish_error, last_active, climb, retry_at = [], None, None, 0, 0
     if float(np.abs(allnet.zeta[listed]).max(initial=0.0)) <= POLISH_ZETA:
         # the proposed contacts touch already: the packing sits at (or within rounding of)
         # the jamming point of that network, where the LP gains nothing at first order and
@@ -300,13 +298,15 @@ def lp_chain(packing: Packing, proposed, grow, tol: float, max_iter: int, amin: 
                     "semiaxes): the packing is not near a jamming point (it can be compressed "
                     "along a collective mode without overlap)")
             if step >= 0.99 * ell and actual >= SQP_GOOD_RATIO * dt:
-                ell = min(2.0 * ell, SNAP_MAX_STEP)
+                grow_by = LP_FAST_GROWTH if actual >= LP_LINEAR_RATIO * dt else 2.0
+                ell = min(grow_by * ell, SNAP_MAX_STEP)
         else:
             ell = 0.25 * min(ell, step)
             if ell < LP_MIN_DELTA:
                 break
             continue
-        if abs(dt) <= LP_DONE_DT and active == last_active:
+        if (abs(dt) <= LP_DONE_DT and abs(dt) <= LP_DONE_SLOPE * ell and active == last_active
+                and it >= retry_at):
             contacts = sorted(active)
             amap = dict(zip(keys, y, strict=True))
             fa = np.array([amap[k] for k in contacts])
@@ -314,6 +314,7 @@ def lp_chain(packing: Packing, proposed, grow, tol: float, max_iter: int, amin: 
                 out = newton_rounds(current, contacts, fa, grow, tol, max_iter, amin)
             except SnapError as exc:  # not yet close enough: go on
                 polish_error = str(exc)
+                retry_at = it + LP_REPOLISH_LPS
             else:
                 return ChainResult(out, total, log_scale, it + 1, history, contacts)
         last_active = active

@@ -44,12 +44,12 @@ from typing import NamedTuple
 
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
 from ..errors import SnapError
 from ..geometry.contacts import ContactNetwork, contact_network
 from ..packing import Packing, dof_model, local_width, move
 from ..rigidity.assembly import assemble
+from ..rigidity.ldl import solve_symmetric
 from ..tolerances import (
     POLISH_ZETA,
     SNAP_MAX_DAMPED,
@@ -160,7 +160,7 @@ def initial_stress(A, c):
     m = A.shape[1]
     G = (A.T @ A).tocsc()
     eps = 1e-12 * max(float(abs(G).max()), 1e-300)
-    y = spla.splu((G + eps * sp.identity(m, format="csc")).tocsc()).solve(c)
+    y = solve_symmetric(G + eps * sp.identity(m, format="csc"), c)
     return -y / float(c @ y)
 
 
@@ -185,7 +185,7 @@ def _kkt_step(H, A, c, f, zeta):
                  [A.T, cc.T, -eps * sp.identity(m)]], format="csc")
     rhs = -np.concatenate([A @ f, [1.0 + c @ f], zeta])
     try:
-        x = spla.splu(K).solve(rhs)
+        x = solve_symmetric(K, rhs)
     except RuntimeError as exc:  # exactly singular: a first-order mechanism
         raise SnapError(f"snap_to_contact: the optimality system is singular ({exc}): the "
                         "network has a mechanism that its self-stress does not block") from None
@@ -199,7 +199,7 @@ def _gauss_newton_step(A, c, zeta):
     eps = 1e-14 * max(float(abs(J).max()), 1e-300) ** 2
     K = sp.bmat([[sp.identity(n + 1, format="csc"), J.T], [J, -eps * sp.identity(m)]],
                 format="csc")
-    x = spla.splu(K).solve(np.concatenate([np.zeros(n + 1), -zeta]))
+    x = solve_symmetric(K, np.concatenate([np.zeros(n + 1), -zeta]))
     return x[:n], x[n]
 
 
