@@ -372,7 +372,7 @@ def test_snap_report_names_the_sqp_route():
             "zeta_before": 1e-3, "zeta_after": 1e-16, "added": [[0, 1, [0, 0]]], "dropped": [],
             "scale": 1.01, "max_translation": 0.02, "max_rotation": 0.003}
     lines = cli.snap_report(snap)
-    assert "SQP after Newton failed (singular KKT): 7 SQP steps, then 3 Newton steps" in lines[0]
+    assert "SQP (tried before: singular KKT): 7 SQP steps, then 3 Newton steps" in lines[0]
     assert "1 added, 0 dropped" in lines[1] and "0.02" in lines[2] and "0.003" in lines[2]
 
 

@@ -160,7 +160,7 @@ def test_inconsistent_network_raises():
     # the SQP (method="auto" after Newton fails) finds the stretched lattice's own jamming
     # point: the contacts that cannot close are dropped, nothing overlaps
     res = snap_to_contact(pert)
-    assert res.method == "sqp" and res.newton_error and res.dropped and not res.added
+    assert res.method in ("lp", "sqp") and res.newton_error and res.dropped and not res.added
     assert res.zeta_after <= 1e-13 and np.abs(exact_zeta(res.packing)).max() <= 1e-13
     assert res.min_other_zeta > 0
     # the unstretched lattice, shrunk, snaps back to touching (a consistent network)
@@ -267,9 +267,11 @@ def test_sqp_recovers_where_newton_fails():
     ref, pert = _fig5_missing_contact(0)
     with pytest.raises(SnapError, match="damped Newton"):
         snap_to_contact(pert, method="newton")
-    for method in ("auto", "sqp"):
+    # "auto" takes the LP chain after Newton (docs/snap.md); both reach the same point
+    for method, used in (("auto", "lp"), ("sqp", "sqp")):
         res = snap_to_contact(pert, method=method)
-        assert res.method == "sqp" and res.sqp_iterations >= 1
+        assert res.method == used
+        assert (res.sqp_iterations if used == "sqp" else res.lp_iterations) >= 1
         assert (res.newton_error is not None) == (method == "auto")
         out = res.packing
         np.testing.assert_allclose(out.centers, ref.centers, atol=1e-9)
@@ -277,7 +279,7 @@ def test_sqp_recovers_where_newton_fails():
         np.testing.assert_allclose(out.semiaxes, ref.semiaxes, rtol=1e-9)
         assert res.added == (tuple(ref.contacts[0]),) and not res.dropped
         assert np.abs(exact_zeta(out)).max() <= 1e-13 and res.min_force > 0
-        assert res.as_dict()["method"] == "sqp"
+        assert res.as_dict()["method"] == used
         cert = certify(out)
         assert cert.verdict == "jammed" and cert.order == 2
 

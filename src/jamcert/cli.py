@@ -171,12 +171,19 @@ def snap_report(snap: dict) -> list[str]:
     """
     if not snap.get("ok", True):
         return [f"snap:      failed: {snap['error']}", "snap:      the packing is certified as given"]
+    after = f" (tried before: {snap['newton_error']})" if snap.get("newton_error") else ""
     if snap["method"] == "sqp":
-        after = f" after Newton failed ({snap['newton_error']})" if snap.get("newton_error") else ""
         route = f"SQP{after}: {snap['sqp_iterations']} SQP steps, then {snap['iterations']} Newton steps"
+    elif snap["method"] == "lp":
+        route = f"LP chain{after}: {snap['lp_iterations']} LPs, then {snap['iterations']} Newton steps"
     else:
         route = f"Newton: {snap['iterations']} Newton steps"
-    return [
+    prop = snap.get("proposal")
+    proposed = [] if not prop else [
+        f"proposed:  {prop['proposed']} contacts from the gaps (zeta <= {prop['zeta_max']:.3g}, next "
+        f"{'none' if prop['zeta_next'] is None else format(prop['zeta_next'], '.3g')}); "
+        f"{prop['overlapping']} overlapping input pair(s), smallest zeta {prop['zeta_min']:.3g}"]
+    return proposed + [
         f"snapped:   by {route}",
         f"snap:      max |zeta| {snap['zeta_before']:.3g} -> {snap['zeta_after']:.3g}; contacts: "
         f"{len(snap['added'])} added, {len(snap['dropped'])} dropped; sizes x {snap['scale']:.9g}",

@@ -224,6 +224,9 @@ SDP_STRESS_RESIDUAL_RTOL = 1e-6
 #: decision margins of the other thresholds.
 NEAR_PAIR_BAND = 100.0
 
+#: At most this many near pairs are listed in checks.near_pairs (the closest ones).
+NEAR_PAIRS_SHOWN = 10
+
 #: Printed bounds keep this many significant digits, rounded toward safety (lower bounds
 #: down, upper bounds up: `certificate.format_bound`); three match the old ".3g" output.
 BOUND_DIGITS = 3

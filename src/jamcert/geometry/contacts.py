@@ -280,8 +280,8 @@ def contact_network(packing, *, tol=DEFAULT_CONTACT_TOL, gap_tol=None, n_near=10
     gap_tol : float, optional
         Absolute tolerance in length units: a pair is also a contact when its Euclidean
         gap estimate is ≤ gap_tol (and ζ ≥ −tol).
-    n_near : int
-        How many of the closest non-contacts to report.
+    n_near : int or None
+        How many of the closest non-contacts to report (None: every candidate pair).
     check_overlaps : bool
         Raise :class:`OverlapError` when some pair has ζ < −tol.
 
@@ -335,7 +335,7 @@ def contact_network(packing, *, tol=DEFAULT_CONTACT_TOL, gap_tol=None, n_near=10
         idx = np.flatnonzero(is_contact & ~both_frozen)
         net_arrays = (ci[idx], cj[idx], cn[idx], zeta[idx], lam[idx], gap[idx], normal[idx], point[idx])
     rest = np.flatnonzero(~is_contact & ~both_frozen)
-    rest = rest[np.argsort(zeta[rest])][:n_near]
+    rest = rest[np.argsort(zeta[rest])][:n_near]  # [:None] keeps them all
     near = {"i": ci[rest], "j": cj[rest], "image": cn[rest], "zeta": zeta[rest], "gap": gap[rest]}
     i, j, image, z, lm, g, nrm, pt = net_arrays
     return ContactNetwork(i=i, j=j, image=image, zeta=z, lam=lm, gap=g, normal=nrm, point=pt,

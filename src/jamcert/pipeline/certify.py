@@ -25,7 +25,12 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ..geometry.contacts import contact_network, remove_rattlers
+from ..geometry.contacts import (
+    backbone_contacts,
+    contact_network,
+    near_contact_cluster,
+    remove_rattlers,
+)
 from ..packing import Packing
 from ..rigidity.assembly import RigidSystem, assemble
 from ..tolerances import (
@@ -33,9 +38,11 @@ from ..tolerances import (
     DENSE_DOF_LIMIT,
     MAX_RATTLER_RESTARTS,
     NEAR_PAIR_BAND,
+    NEAR_PAIR_SUGGEST_FACTOR,
+    NEAR_PAIRS_SHOWN,
     SPARSE_FIRST_DOF,
 )
-from .certificate import Certificate, suggested_contact_tol
+from .certificate import Certificate, format_bound, suggested_contact_tol
 from .first_order import (
     find_null_spaces,
     find_self_stress,
@@ -116,7 +123,8 @@ def certify(
     exact = exact_copy(packing, unit)
     packing = packing if unit == 1.0 else packing.rescaled(1.0 / unit)
     with clock("contacts"):
-        net = contact_network(packing, tol=contact_tol, gap_tol=None if gap_tol is None else gap_tol / unit)
+        net = contact_network(packing, tol=contact_tol, gap_tol=None if gap_tol is None else gap_tol / unit,
+                              n_near=None)
     if keep_rattlers:
         rattlers = np.zeros(packing.n, dtype=bool)
         keep = np.ones(net.m, dtype=bool)
@@ -124,7 +132,7 @@ def certify(
         rattlers, keep = remove_rattlers(packing.n, packing.dim, net.i, net.j, packing.frozen)
     # open "contacts" (a packing at finite pressure): the summary suggests snapping
     checks = {"contact_zeta_max": float(np.abs(net.zeta).max()) if net.m else 0.0,
-              "length_unit": unit, **network_checks(net, contact_tol)}
+              "length_unit": unit, **network_checks(net, contact_tol, packing)}
     backbone = make_backbone(packing, net, rattlers, keep)
     for restart in range(MAX_RATTLER_RESTARTS + 1):
         analysis = analyse(backbone, solver=solver, rank_rtol=rank_rtol, rigorous=rigorous, k=k,
@@ -142,19 +150,24 @@ def _pair_list(d, k):
     return [int(d["i"][k]), int(d["j"][k]), [int(v) for v in d["image"][k]]]
 
 
-def network_checks(net, tol) -> dict:
+def network_checks(net, tol, packing) -> dict:
     """``checks`` entries on the contact network itself (not on the verdict).
 
-    ``near_pairs``: non-contacts with tol < |ζ| ≤ NEAR_PAIR_BAND·tol, ``{pair, zeta,
-    factor}`` (factor = |ζ|/tol) — a slightly larger tolerance changes the network.
-    ``unlisted_touching``: with an explicit list, the touching pairs it leaves out
-    (``{pair, zeta}``).  Entries appear only when non-empty.
+    ``near_pairs``: the (at most NEAR_PAIRS_SHOWN) closest non-contacts with
+    tol < |ζ| ≤ NEAR_PAIR_BAND·tol, ``{pair, zeta, factor}`` (factor = |ζ|/tol) — a
+    slightly larger tolerance changes the network.  ``near_cluster``: with fewer contacts
+    than a rigid backbone needs, the near-contact cluster of the gaps when it reaches
+    beyond tol (:func:`near_cluster`).  ``unlisted_touching``: with an explicit list, the
+    touching pairs it leaves out (``{pair, zeta}``).  Entries appear only when non-empty.
     """
     out = {}
     near = net.near
+    cluster = near_cluster(net, packing)
+    if cluster:
+        out["near_cluster"] = cluster
     if tol > 0 and len(near.get("zeta", ())):
         z = np.abs(np.asarray(near["zeta"], dtype=float))
-        band = np.flatnonzero((z > tol) & (z <= NEAR_PAIR_BAND * tol))
+        band = np.flatnonzero((z > tol) & (z <= NEAR_PAIR_BAND * tol))[:NEAR_PAIRS_SHOWN]
         if band.size:
             out["near_pairs"] = [{"pair": _pair_list(near, k), "zeta": float(near["zeta"][k]),
                                   "factor": float(z[k] / tol)} for k in band]
@@ -163,6 +176,31 @@ def network_checks(net, tol) -> dict:
         out["unlisted_touching"] = [{"pair": _pair_list(un, k), "zeta": float(un["zeta"][k])}
                                     for k in range(len(un["zeta"]))]
     return out
+
+
+def near_cluster(net, packing) -> dict | None:
+    """The near-contact cluster of a packing with too few contacts, or None.
+
+    A packing at finite pressure (or from another tool) has gaps of ~1/p at its contacts,
+    so at a small ``contact_tol`` it has fewer contacts than a rigid backbone of its mobile
+    particles needs (:func:`jamcert.geometry.contacts.backbone_contacts`) and is honestly
+    not jammed as it stands.  When the sorted ζ of the contacts and the other candidate
+    pairs show a near-contact cluster (:func:`jamcert.geometry.contacts.near_contact_cluster`)
+    reaching beyond the contacts, this says so: ``{size, beyond_contact_tol, zeta_min,
+    zeta_max, zeta_next, contact_tol}`` (the tolerance that would take the cluster).
+    """
+    mobile = int((~packing.frozen).sum())
+    kmin = backbone_contacts(packing.dim, mobile)
+    if net.m >= kmin or mobile == 0:
+        return None
+    zs = np.sort(np.concatenate([net.zeta, np.asarray(net.near.get("zeta", ()), dtype=float)]))
+    cut = near_contact_cluster(zs, kmin)
+    if cut <= net.m:
+        return None
+    zmax = float(zs[cut - 1])
+    return {"size": cut, "beyond_contact_tol": cut - net.m, "zeta_min": float(zs[0]),
+            "zeta_max": zmax, "zeta_next": float(zs[cut]) if cut < zs.size else None,
+            "contact_tol": format_bound(NEAR_PAIR_SUGGEST_FACTOR * abs(zmax), "upper")}
 
 
 def network_caveats(outcome: Outcome, checks, tol, trust_contacts) -> Outcome:
@@ -192,6 +230,16 @@ def network_caveats(outcome: Outcome, checks, tol, trust_contacts) -> Outcome:
         reason += (f"; {len(near)} pair(s) lie just outside contact_tol = {tol:g} (|zeta| up to "
                    f"{zmax:.3g}, {zmax / tol:.3g}x; checks.near_pairs): contact_tol = "
                    f"{suggested_contact_tol(near)} would make them contacts and may change the verdict")
+    cluster = checks.get("near_cluster")
+    if cluster:
+        nxt = cluster["zeta_next"]
+        reason += (f"; the packing looks nearly jammed but is not at a jamming point at contact_tol "
+                   f"= {tol:g}: {cluster['size']} pairs form a near-contact cluster (zeta "
+                   f"{cluster['zeta_min']:.2g} ... {cluster['zeta_max']:.2g}"
+                   + (f", the next pair at {nxt:.2g}" if nxt is not None else "")
+                   + "; checks.near_cluster): snap it to its jamming point (jamcert certify FILE "
+                   "--snap, or jamcert.snap_to_contact) or certify that network with contact_tol "
+                   f"= {cluster['contact_tol']}")
     return replace(outcome, reason=reason)
 
 
