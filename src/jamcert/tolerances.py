@@ -491,6 +491,11 @@ LP_DELTA0_FACTOR = 10.0
 #: ζ by about 2ℓ per particle, so ten keeps a margin), besides the proposed contacts.
 LP_NEAR_RADII = 10.0
 
+#: Cost, in δt per unit ℓ, of moving every DOF of the LP chain by ℓ (an L1 term): it
+#: stops moves along floppy modes that gain nothing, and is far below the LP's gains
+#: during a climb (≥ 1e-3 ℓ measured on the packing-generation file).
+LP_MOVE_PENALTY = 1e-6
+
 #: A pair is active (goes to the Newton polish) when its LP multiplier exceeds
 #: LP_ACTIVE × the largest: simplex multipliers of inactive rows are exactly 0, those of
 #: weak contacts ~1e-3 of the mean.

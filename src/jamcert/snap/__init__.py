@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InvalidPackingError, SnapError
-from ..geometry.contacts import contact_network, pair_key
+from ..geometry.contacts import contact_network, pair_key, pair_keys
 from ..packing import Packing, dof_model
 from ..rigidity.assembly import assemble
 from ..tolerances import SNAP_TOL
@@ -73,7 +73,8 @@ class SnapResult:
     residual : float
         ‖A f‖ / ‖|A| |f|‖ after snapping.
     min_force : float
-        Smallest multiplier (mean 1).
+        Smallest multiplier of the solved contacts (mean 1); pairs found touching after
+        the solve join the contacts with a multiplier 0 (and count in ``added``).
     min_other_zeta : float or None
         Smallest ζ among the nearest non-contact pairs after snapping.
     iterations : int
@@ -224,47 +225,57 @@ def snap_to_contact(packing: Packing, *, contacts=None, forces=None, tol: float 
                                       f"{forces.shape})")
     grow = ~packing.frozen
     amin = float(packing.semiaxes.min())
+    proposal = None
     if lp_route:
         # small overlaps are input here (packings of other tools): the proposal checks
         # them against LP_MAX_OVERLAP instead of the contact tolerance
         allnet = snap_sqp.all_pairs(packing)
-        proposal = None
         if not contact_list:
             prop = snap_lp.propose_contacts(packing, allnet)
             contact_list, proposal = prop.contacts, prop.as_dict()
-        return _lp_result(packing, allnet, contact_list, grow, tol, max_iter, amin, lp_max_iter,
-                          proposal, None)
-    net0 = contact_network(packing)  # raises OverlapError on an overlapping input
-    before = float(np.abs(net0.zeta).max())
-    if method in ("auto", "newton"):
-        try:
-            out = newton_rounds(packing, contact_list, forces, grow, tol, max_iter, amin)
-        except SnapError as exc:
-            if method == "newton":
-                raise
-            errors = [f"Newton: {exc}"]
-        else:
-            return _result(packing, contact_list, out, 0.0, 0.0, before, amin, tol, "newton", 0,
-                           None, 0, None)
+        # "auto" without a list: the LP chain, then Newton and the SQP on the proposal
+        # (when the input does not overlap): a vertex of the LP picks one self-stress of
+        # several, which may leave Newton's system singular (the frozen lattices)
+        order = ["lp"] if method == "lp" or float(allnet.zeta.min(initial=0.0)) < 0 else [
+            "lp", "newton", "sqp"]
     else:
-        errors = []
-    if method == "auto":
-        # the LP chain next: sparse LPs, measured 10-100x cheaper than the SQP's QPs on
-        # sphere packings (docs/snap.md); the SQP, with its Hessian, is the last resort
+        # with a list: Newton first (quadratic from MD states), then the LP chain, measured
+        # 10-100x cheaper than the SQP's QPs on sphere packings (docs/snap.md); the SQP,
+        # with its Hessian, is the last resort
+        order = {"auto": ["newton", "lp", "sqp"], "newton": ["newton"], "sqp": ["sqp"]}[method]
+        allnet = None
+    errors = []
+    for route in order:
         try:
-            return _lp_result(packing, snap_sqp.all_pairs(packing), contact_list, grow, tol,
-                              max_iter, amin, lp_max_iter, None, "; ".join(errors))
+            return _snap_by(route, packing, allnet, contact_list, forces, grow, tol, max_iter,
+                            amin, lp_max_iter, sqp_max_iter, proposal, "; ".join(errors) or None)
         except SnapError as exc:
-            errors.append(f"LP chain: {exc}")
-    try:
-        climb = snap_sqp.sqp(packing, contact_list, forces, grow, tol, max_iter, amin,
-                             sqp_max_iter)
-    except SnapError as exc:
-        if not errors:
-            raise
-        raise SnapError(f"{exc}; before: " + "; ".join(errors)) from None
+            if len(order) == 1:
+                raise
+            errors.append(f"{ROUTE_NAMES[route]}: {exc}")
+    raise SnapError("snap_to_contact: every method failed: " + "; ".join(errors))
+
+
+#: How the routes are named in error messages and reports.
+ROUTE_NAMES = {"newton": "Newton", "lp": "LP chain", "sqp": "SQP"}
+
+
+def _snap_by(route, packing, allnet, contact_list, forces, grow, tol, max_iter, amin,
+             lp_max_iter, sqp_max_iter, proposal, failed) -> SnapResult:
+    """One method of :func:`snap_to_contact`; ``failed`` says why the earlier ones failed."""
+    if route == "lp":
+        allnet = snap_sqp.all_pairs(packing) if allnet is None else allnet
+        return _lp_result(packing, allnet, contact_list, grow, tol, max_iter, amin, lp_max_iter,
+                          proposal, failed)
+    net0 = contact_network(packing.replace(contacts=contact_list))  # OverlapError on overlap
+    before = float(np.abs(net0.zeta).max())
+    if route == "newton":
+        out = newton_rounds(packing, contact_list, forces, grow, tol, max_iter, amin)
+        return _result(packing, contact_list, out, 0.0, 0.0, before, amin, tol, "newton", 0,
+                       failed, 0, proposal)
+    climb = snap_sqp.sqp(packing, contact_list, forces, grow, tol, max_iter, amin, sqp_max_iter)
     return _result(packing, contact_list, climb.polish, climb.displacement, climb.log_scale,
-                   before, amin, tol, "sqp", climb.iterations, "; ".join(errors) or None, 0, None)
+                   before, amin, tol, "sqp", climb.iterations, failed, 0, proposal)
 
 
 def _lp_result(packing, allnet, contact_list, grow, tol, max_iter, amin, lp_max_iter, proposal,
@@ -287,11 +298,7 @@ def _result(packing, contact_list, out, total_pre, log_pre, before, amin, tol, u
     dropped, added, history, steps = out.dropped, out.added, out.history, out.steps
     total = out.displacement + total_pre
     log_scale = out.log_scale + log_pre
-    if used != "newton":  # contact changes relative to the input (or proposed) list
-        old = {pair_key(*cc): cc for cc in contact_list}
-        new = {pair_key(*cc): cc for cc in final_list}
-        dropped = [old[kk] for kk in old if kk not in new]
-        added = [new[kk] for kk in new if kk not in old]
+    min_force = float((f / f.mean()).min())
     if packing.periodic and not packing.frozen.any():
         # the solve pinned one particle; undo the mean drift by a rigid translation of
         # every particle (exact in a periodic box), so displacements are relative ones
@@ -299,6 +306,24 @@ def _result(packing, contact_list, out, total_pre, log_pre, before, amin, tol, u
         current = current.replace(centers=current.centers - drift)
         total[:, :packing.dim] -= drift
     final = contact_network(current, tol=tol)  # raises OverlapError on any overlap
+    touching = final.unlisted
+    if len(touching.get("zeta", ())):
+        # pairs that touch without a multiplier (a vertex of the LP picks one self-stress
+        # of several; Newton's list may miss a pair its move closed) are contacts too: a
+        # list without them would leave the certifier a network the packing does not have
+        extra = pair_keys(touching["i"], touching["j"], touching["image"])
+        final_list = list(final_list) + extra
+        f = np.concatenate([f, np.zeros(len(extra))])
+        current = current.replace(contacts=final_list)
+        final = contact_network(current, tol=tol)
+        if used == "newton":
+            listed = {pair_key(*cc) for cc in contact_list}
+            added = list(added) + [cc for cc in extra if pair_key(*cc) not in listed]
+    if used != "newton":  # contact changes relative to the input (or proposed) list
+        old = {pair_key(*cc): cc for cc in contact_list}
+        new = {pair_key(*cc): cc for cc in final_list}
+        dropped = [old[kk] for kk in old if kk not in new]
+        added = [new[kk] for kk in new if kk not in old]
     near = final.near["zeta"]
     system = assemble(current, final, dof_model(current, remove_global_translations=False))
     rot = total[:, packing.dim:]
@@ -308,7 +333,7 @@ def _result(packing, contact_list, out, total_pre, log_pre, before, amin, tol, u
         max_rotation=float(np.abs(rot).max() if packing.dim == 2
                            else np.linalg.norm(rot, axis=1).max()),
         zeta_before=before, zeta_after=float(np.abs(final.zeta).max()),
-        residual=relative_residual(system.A.tocsc(), f), min_force=float((f / f.mean()).min()),
+        residual=relative_residual(system.A.tocsc(), f), min_force=min_force,
         min_other_zeta=float(near.min()) if near.size else None,
         iterations=steps, dropped=tuple(dropped), added=tuple(added),
         history=tuple(history), method=used, sqp_iterations=sqp_iters,

@@ -59,6 +59,7 @@ from ..tolerances import (
     LP_LINEAR_RATIO,
     LP_MAX_OVERLAP,
     LP_MIN_DELTA,
+    LP_MOVE_PENALTY,
     LP_NEAR_RADII,
     LP_PROPOSE_MAX_ZETA,
     LP_REPOLISH_LPS,
@@ -187,19 +188,27 @@ def propose_contacts(packing: Packing, net: ContactNetwork | None = None) -> Pro
 
 
 def _lp_step(current, dof, unit, grow, net, ell):
-    """Solve the LP (module docstring) on the pairs of ``net``; (δQ, δt, y) or None."""
+    """Solve the LP (module docstring) on the pairs of ``net``; (δQ, δt, y) or None.
+
+    δQ = δQ⁺ − δQ⁻ with a cost of ``LP_MOVE_PENALTY``/(n u_k) per unit of |δQ_k|: moving
+    every DOF by ℓ costs LP_MOVE_PENALTY·ℓ in δt.  Without it a move along a floppy mode,
+    which gains nothing at first order, is as good as none, and the simplex goes to a
+    vertex of the box: near the jamming point of ``ellipsoid_among_six`` it rotated the
+    ellipsoid by 2e-7 to a point where H_V was no longer negative definite.
+    """
     system = assemble(current, net, dof)
     A = system.A.tocsc()
     c = size_derivative(current, net, grow)
     n = A.shape[0]
-    G = sp.hstack([A.T, sp.csc_matrix(c[:, None])], format="csc")
-    cost = np.zeros(n + 1)
-    cost[-1] = -1.0
-    bound = np.concatenate([ell * unit, [ell]])
-    res = solve_box_lp(cost, G, -net.zeta, -bound, bound)
+    G = sp.hstack([A.T, -A.T, sp.csc_matrix(c[:, None])], format="csc")
+    penalty = LP_MOVE_PENALTY / (max(n, 1) * unit)
+    cost = np.concatenate([penalty, penalty, [-1.0]])
+    upper = np.concatenate([ell * unit, ell * unit, [ell]])
+    lower = np.concatenate([np.zeros(2 * n), [-ell]])
+    res = solve_box_lp(cost, G, -net.zeta, lower, upper)
     if res.status != "optimal":
         return None, res
-    return (res.x[:n], float(res.x[n]), res.y), res
+    return (res.x[:n] - res.x[n:2 * n], float(res.x[2 * n]), res.y), res
 
 
 def lp_chain(packing: Packing, proposed, grow, tol: float, max_iter: int, amin: float,
@@ -302,11 +311,11 @@ def lp_chain(packing: Packing, proposed, grow, tol: float, max_iter: int, amin: 
                 ell = min(grow_by * ell, SNAP_MAX_STEP)
         else:
             ell = 0.25 * min(ell, step)
-            if ell < LP_MIN_DELTA:
-                break
-            continue
-        if (abs(dt) <= LP_DONE_DT and abs(dt) <= LP_DONE_SLOPE * ell and active == last_active
-                and it >= retry_at):
+        # done: the LP gains little and not in proportion to ℓ, or ℓ is below what the
+        # LP resolves (its feasibility tolerance; it then "gains" up to ℓ from rounding)
+        floor = ell <= LP_DONE_DT
+        small = abs(dt) <= LP_DONE_DT and (abs(dt) <= LP_DONE_SLOPE * ell or floor)
+        if small and (active == last_active or floor) and it >= retry_at:
             contacts = sorted(active)
             amap = dict(zip(keys, y, strict=True))
             fa = np.array([amap[k] for k in contacts])
@@ -317,6 +326,8 @@ def lp_chain(packing: Packing, proposed, grow, tol: float, max_iter: int, amin: 
                 retry_at = it + LP_REPOLISH_LPS
             else:
                 return ChainResult(out, total, log_scale, it + 1, history, contacts)
+        if not accept and ell < LP_MIN_DELTA:
+            break
         last_active = active
     raise SnapError(f"snap_to_contact: the LP chain found no jamming point after {len(history)} "
                     f"LPs (trust radius {ell:.3g}; last Newton polish: "
