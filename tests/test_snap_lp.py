@@ -12,8 +12,10 @@ import pytest
 from naive import naive_canonical, naive_pair_zetas
 
 from jamcert import certify
-from jamcert.errors import InvalidPackingError, OverlapError, SnapError
+from jamcert.errors import InvalidPackingError, OverlapError
+from jamcert.geometry.contacts import backbone_contacts, near_contact_cluster
 from jamcert.io.packing_generation import diameter_scale, load_packing_generation
+from jamcert.scenes import scene
 from jamcert.snap import snap_to_contact
 from jamcert.snap.lp_chain import propose_contacts
 
@@ -39,8 +41,12 @@ def snapped_with_list(md_disks):
 
 def _assert_snapped(res):
     """Every listed contact touches, no pair overlaps (brute force over all pairs)."""
-    z = naive_zetas(res.packing)
-    listed = {naive_canonical(i, j, n) for i, j, n in res.packing.contacts}
+    return _assert_touching(res.packing)
+
+
+def _assert_touching(packing):
+    z = naive_zetas(packing)
+    listed = {naive_canonical(i, j, n) for i, j, n in packing.contacts}
     assert max(abs(z[k]) for k in listed) <= 1e-13
     assert min(z.values()) >= -1e-13
     return z
@@ -125,16 +131,126 @@ def test_method_checks():
         snap_to_contact(p, method="newton")
 
 
-@pytest.mark.heavy  # 150-390 s on 2 cores: run with `python3 -m pytest -m heavy` (docs/snap.md)
-def test_packing_generation_file_is_snapped_or_refused_with_evidence():
+def _break_by_loops(zs, kmin, floor=1e-12, top=1e-2, min_ratio=2.0):
+    """The cluster size by plain loops (reference for near_contact_cluster)."""
+    near = sum(1 for v in zs if v < top)
+    if near <= kmin:
+        return near
+    best, where = 0.0, None
+    for k in range(kmin, near + (1 if near < len(zs) else 0)):
+        if k >= len(zs):
+            break
+        r = max(zs[k], floor) / max(zs[k - 1], floor)
+        if r > best:
+            best, where = r, k
+    return where if best >= min_ratio else near
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_near_contact_cluster_matches_plain_loops(seed):
+    rng = np.random.default_rng(seed)
+    k = int(rng.integers(20, 60))
+    cluster = 10.0 ** rng.uniform(-13, -9, k)  # contacts: gaps ~1/p, some at the floor
+    rest = 10.0 ** rng.uniform(-6, -1, 3 * k) if seed % 3 else 10.0 ** rng.uniform(-13, -1, 3 * k)
+    zs = np.sort(np.concatenate([cluster, rest, -1e-15 * rng.random(3)]))
+    kmin = backbone_contacts(2, k // 2)
+    got = near_contact_cluster(zs, kmin)
+    assert got == _break_by_loops(list(zs), kmin)
+    if seed % 3:  # a clear break: exactly the cluster (and the 3 rounding-level overlaps)
+        assert got == k + 3
+    assert near_contact_cluster(zs[zs > 1.0], kmin) == 0
+
+
+def _sphere_zetas_min_image(p):
+    """ζ = (r/σ)² − 1 of every pair of equal spheres, minimum image (independent of PW)."""
+    x = p.centers
+    L = np.diag(p.box)
+    dx = x[:, None, :] - x[None, :, :]
+    dx -= L * np.round(dx / L)
+    r2 = (dx ** 2).sum(-1)
+    sigma = 2.0 * p.semiaxes[0, 0]
+    iu = np.triu_indices(p.n, 1)
+    return r2[iu] / sigma ** 2 - 1.0
+
+
+def test_certify_names_the_near_contact_cluster():
+    """A nearly jammed packing with no contacts at contact_tol (the packing-generation file
+    shrunk by 1e-7): the verdict stays honest for the exact geometry, and the certificate
+    says it is a near-contact cluster of 1338 pairs, with the command that snaps it."""
     p = load_packing_generation(DATA)
-    try:
-        res = snap_to_contact(p)
-    except SnapError as exc:
-        # the measured outcome (docs/snap.md): the chain climbs, i.e. the packing grows
-        # without overlap far beyond its gaps; the message says so with numbers
-        assert "not near a jamming point" in str(exc)
-        return
+    assert np.ptp(p.semiaxes) == 0  # monodisperse: the reference ζ below applies
+    q = p.replace(semiaxes=p.semiaxes * (1 - 1e-7))
+    z = np.sort(_sphere_zetas_min_image(q))
+    want = int((z < 1.5e-6).sum())
+    assert want == 1338 and z[want] > 3e-6  # the README's count and its gap
+    cert = certify(q)
+    assert cert.verdict != "jammed" and cert.n_contacts == 0
+    cl = cert.checks["near_cluster"]
+    assert cl["size"] == want and cl["beyond_contact_tol"] == want
+    assert cl["zeta_min"] == pytest.approx(z[0], rel=1e-6)
+    assert cl["zeta_max"] == pytest.approx(z[want - 1], rel=1e-6)
+    assert cl["zeta_next"] == pytest.approx(z[want], rel=1e-6)
+    assert "near-contact cluster" in cert.reason and "--snap" in cert.reason
+    # the unshrunk file has its contacts at contact_tol: no cluster note
+    assert "near_cluster" not in certify(p).checks
+
+
+SCENES_LP = ["fig5", "ellipse_among_four", "ellipsoid_among_six", "sphere_among_four",
+             "disk_among_three", "triangular_lattice_disks", "rectangular_lattice"]
+
+
+@pytest.mark.parametrize("name", SCENES_LP)
+def test_lp_route_snaps_shrunk_scenes_back(name):
+    """Each kind of shape, frozen and periodic, without a contact list: shrunk by 1e-5 and
+    displaced by 1e-6, the snap returns to the scene (its own construction) and the
+    verdict is the scene's.  The frozen rectangular lattice (several self-stresses) is
+    snapped by the Newton fallback on the proposal."""
+    ref = scene(name)
+    mob = ~ref.frozen
+    semi = ref.semiaxes.copy()
+    semi[mob] *= 1 - 1e-5
+    cen = ref.centers.copy()
+    cen[mob] += 1e-6
+    res = snap_to_contact(ref.replace(semiaxes=semi, centers=cen, contacts=None))
+    assert res.proposal["proposed"] == len(ref.contacts)
+    assert res.method == ("newton" if name == "rectangular_lattice" else "lp")
+    assert res.scale * (1 - 1e-5) == pytest.approx(1.0, abs=1e-12)
+    shift = 0.0
+    if ref.periodic and not ref.frozen.any():  # a rigid translation is the same packing
+        shift = (res.packing.centers - ref.centers).mean(axis=0)
+    assert np.abs(res.packing.centers - shift - ref.centers).max() <= 1e-9
+    assert np.abs(res.packing.orientations - ref.orientations).max() <= 1e-9
+    want = certify(ref)
+    got = certify(res.packing)
+    assert (got.verdict, got.order) == (want.verdict, want.order)
+
+
+def test_contacts_removed_from_the_list_are_found(md_disks, snapped_with_list):
+    packing, contacts, _, _ = md_disks
+    removed = list(contacts)[:3]
+    res = snap_to_contact(packing.replace(contacts=list(contacts)[3:]), method="lp")
+    assert {naive_canonical(*c) for c in removed} <= {naive_canonical(*c) for c in res.added}
     _assert_snapped(res)
-    cert = certify(res.packing)
-    assert cert.verdict == "jammed" and cert.order == 1
+    assert res.scale == pytest.approx(snapped_with_list.scale, rel=1e-10)
+
+
+@pytest.mark.slow  # 50 s of CPU (60-150 s wall on 2 shared cores): docs/snap.md
+def test_packing_generation_file_certifies_jammed_from_the_cli(tmp_path, capsys):
+    """The issue's ask: the 500 spheres of another tool, as a native JSON without contacts,
+    get `jammed`, order 1, from `jamcert certify FILE --snap`."""
+    import json
+
+    from jamcert.cli import main
+    from jamcert.io import save_packing
+
+    path = tmp_path / "pg500.json"
+    save_packing(load_packing_generation(DATA), path)
+    snapped = tmp_path / "snapped.json"
+    assert main(["certify", str(path), "--snap", "--json", "--snapped-output", str(snapped)]) == 0
+    cert = json.loads(capsys.readouterr().out)
+    assert (cert["verdict"], cert["order"]) == ("jammed", 1)
+    snap = cert["checks"]["snap"]
+    assert snap["ok"] and snap["method"] == "lp" and snap["proposal"]["proposed"] > 1000
+    from jamcert.io import read_packing
+
+    _assert_touching(read_packing(snapped).packing)
