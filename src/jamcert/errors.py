@@ -14,6 +14,11 @@ class InvalidPackingError(JamcertError, ValueError):
     """A packing (or a file holding one) is malformed: the message names the field."""
 
 
+class MissingExtraError(JamcertError, ImportError):
+    """A file format needs an optional dependency that is not installed; the message is
+    one line naming the ``pip install 'jamcert[extra]'`` to run."""
+
+
 class OverlapError(InvalidPackingError):
     """Particles overlap (ζ < −tol); ``pairs`` lists ``(i, j, image, zeta)``."""
 

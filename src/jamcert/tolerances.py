@@ -27,6 +27,18 @@ QUATERNION_NOT_UNIT_TOL = 1e-3
 #: that does not match the centres) it is wrapped into the cell with a warning.
 CELL_DRIFT_MAX = 1.0
 
+# ──── Other tools' file formats ──────────────────────────────────────────────
+
+#: A 2D particle stored as a quaternion (GSD, LAMMPS, extended XYZ) must rotate about z:
+#: its x and y components may differ from 0 by rounding (float32: ~1e-7) but not more;
+#: above this the particle is tilted out of the plane and the file is refused.
+PLANAR_QUATERNION_TOL = 1e-6
+
+#: A float32 box entry (the HOOMD schema stores the box so) on a grid of this spacing is
+#: taken as exact (a box of 10 or 12.25 is); off it, the box is rounded to ~1e-7 L and the
+#: reader warns, as for float32 positions.
+FLOAT32_EXACT_BOX_GRID = 2.0**-10
+
 # ──── Contacts ────────────────────────────────────────────────────────────────
 
 #: Default contact tolerance on ζ.  Canonical scenes built exactly have |ζ| ~ 1e-15;

@@ -17,6 +17,29 @@ def _new_file_mode(path):
 
 
 @contextlib.contextmanager
+def _temporary_next_to(path):
+    """``(fd, tmp)``: a new file beside ``path`` with the mode other tools would give it
+    (the caller closes ``fd``); on success it replaces ``path``, on any exception it is removed.  An ``OSError`` names
+    ``path``, never the temporary file."""
+    folder = os.path.dirname(os.path.abspath(path))
+    try:
+        fd, tmp = tempfile.mkstemp(dir=folder, prefix=".tmp-", suffix=os.path.basename(path))
+    except OSError as exc:
+        raise OSError(exc.errno, exc.strerror, path) from None
+    try:
+        os.fchmod(fd, _new_file_mode(path))
+        yield fd, tmp
+        try:
+            os.replace(tmp, path)
+        except OSError as exc:
+            raise OSError(exc.errno, exc.strerror, path) from None
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+        raise
+
+
+@contextlib.contextmanager
 def atomic_write(path, mode="w", **kwargs):
     """Open a temporary file next to ``path``; on success it replaces ``path`` atomically.
 
@@ -26,22 +49,22 @@ def atomic_write(path, mode="w", **kwargs):
     an ``OSError`` names ``path``, never the temporary file.
     """
     path = os.fspath(path)
-    folder = os.path.dirname(os.path.abspath(path))
-    try:
-        fd, tmp = tempfile.mkstemp(dir=folder, prefix=".tmp-", suffix=os.path.basename(path))
-    except OSError as exc:
-        raise OSError(exc.errno, exc.strerror, path) from None
-    try:
-        os.fchmod(fd, _new_file_mode(path))
-        with os.fdopen(fd, mode, **kwargs) as fh:
-            yield fh
-            fh.flush()
-            os.fsync(fh.fileno())
+    with _temporary_next_to(path) as (fd, _tmp), os.fdopen(fd, mode, **kwargs) as fh:
+        yield fh
+        fh.flush()
+        os.fsync(fh.fileno())
+
+
+@contextlib.contextmanager
+def atomic_path(path):
+    """A temporary path next to ``path`` for a library that opens files by name (gsd);
+    on success the file there replaces ``path`` atomically (as `atomic_write`)."""
+    path = os.fspath(path)
+    with _temporary_next_to(path) as (fd, tmp):
+        os.close(fd)
+        yield tmp
+        fd = os.open(tmp, os.O_RDONLY)
         try:
-            os.replace(tmp, path)
-        except OSError as exc:
-            raise OSError(exc.errno, exc.strerror, path) from None
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
-        raise
+            os.fsync(fd)
+        finally:
+            os.close(fd)
