@@ -23,12 +23,11 @@ import sys
 import traceback
 import warnings
 
-from .errors import InvalidPackingError, JamcertError
+from .errors import InvalidPackingError, JamcertError, MissingExtraError
 from .opt.solve import LP_SOLVERS as SOLVERS
 from .opt.solve import SDP_SOLVERS
 
 EXIT_OK, EXIT_INTERNAL, EXIT_INPUT, EXIT_INTERRUPTED, EXIT_BROKEN_PIPE = 0, 1, 2, 130, 141
-PACKING_EXTS = (".json", ".npz")
 FIGURE_EXTS = (".png", ".pdf", ".svg", ".eps", ".ps", ".jpg", ".jpeg", ".tif", ".tiff", ".webp")
 
 
@@ -65,8 +64,10 @@ def build_parser():
     c = sub.add_parser("certify", parents=[debug], help="certify a packing file or a built-in scene",
                        description="Certify whether a packing is jammed (Section V.C of the paper).")
     src = c.add_mutually_exclusive_group(required=True)
-    src.add_argument("file", nargs="?", help="packing file (.json or .npz, jamcert native format)")
+    src.add_argument("file", nargs="?", help="packing file: jamcert's .json/.npz, or GSD, LAMMPS data "
+                     "or dump, extended XYZ, packing-generation .xyzd (docs/formats.md)")
     src.add_argument("--scene", help="a built-in scene (see `jamcert scenes`)")
+    _add_read_options(c, "--format")
     c.add_argument("--json", action="store_true", help="print the certificate JSON instead of the summary")
     c.add_argument("-o", "--output", metavar="CERT.json", help="also write the certificate JSON to this file")
     c.add_argument("--contact-tol", type=float, default=None, metavar="X",
@@ -90,8 +91,18 @@ def build_parser():
                    help="first move the particles to the jamming point of the packing's contact "
                         "network (jamcert.snap; for nearly jammed packings, e.g. from MD)")
     c.add_argument("--snapped-output", metavar="FILE",
-                   help="with --snap: write the snapped packing to FILE (.json or .npz)")
+                   help="with --snap: write the snapped packing to FILE (any format of docs/formats.md, "
+                        "by extension)")
     c.add_argument("--plot", metavar="OUT.png", help="draw the packing, forces and motion (2D only)")
+
+    v = sub.add_parser("convert", parents=[debug], help="convert a packing file to another format",
+                       description="Read a packing in one format and write it in another (docs/formats.md); "
+                       "the output is written atomically.")
+    v.add_argument("input", metavar="IN", help="the packing file to read")
+    v.add_argument("output", metavar="OUT", help="the file to write (its extension chooses the format)")
+    _add_read_options(v, "--format-in")
+    v.add_argument("--format-out", choices=_format_names(), default=None, metavar="G",
+                   help="the output's format, when its extension does not say")
 
     sub.add_parser("scenes", parents=[debug], help="list the built-in scenes",
                    description="List the built-in scenes with their expected verdicts.")
@@ -102,6 +113,24 @@ def build_parser():
         added.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
                            help="show the traceback of an internal failure")
     return ap
+
+
+def _format_names():
+    from .io.formats import FORMATS
+
+    return list(FORMATS)
+
+
+def _add_read_options(parser, format_option):
+    """--format (or --format-in), --frame and --dim: how a packing file is read."""
+    parser.add_argument(format_option, dest="format_in", choices=_format_names(), default=None, metavar="F",
+                        help=f"the file's format ({', '.join(_format_names())}); default: from the extension")
+    parser.add_argument("--frame", type=int, default=None, metavar="K",
+                        help="the frame of a trajectory (GSD, LAMMPS dump, extended XYZ); negative counts "
+                             "from the end; default: the last")
+    parser.add_argument("--dim", type=int, choices=(2, 3), default=None,
+                        help="2 or 3, for LAMMPS and extended XYZ files that do not say (default: 2D when "
+                             "every particle is at one z and rotates about z)")
 
 
 def _cmd_scenes(args):
@@ -118,11 +147,22 @@ def _bad(option, msg, value):
     return InvalidPackingError(f"{option}: {msg} (got {value!r})")
 
 
-def _check_output(option, path, exts):
-    """Refuse an output path before any work: unknown format, missing or read-only folder."""
+def _check_output(option, path, exts=None, format=None):
+    """Refuse an output path before any work: unknown format (``exts``, else a packing
+    format of jamcert.io.FORMATS), missing or read-only folder."""
     if path is None:
         return
-    if not path.lower().endswith(exts):
+    if exts is None:
+        from .io import format_of
+
+        try:
+            format_of(path, format)
+        except InvalidPackingError:
+            from .io import FORMATS
+
+            exts = tuple(e for f in FORMATS.values() for e in f.extensions)
+            raise _bad(option, f"the format comes from the extension: {', '.join(exts)}", path) from None
+    elif not path.lower().endswith(exts):
         raise _bad(option, f"the format comes from the extension: {', '.join(exts)}", path)
     folder = os.path.dirname(os.path.abspath(path))
     if not os.path.isdir(folder):
@@ -143,7 +183,7 @@ def _check_certify_args(args):
     if args.snapped_output and not args.snap:
         raise InvalidPackingError("--snapped-output needs --snap")
     _check_output("--output", args.output, (".json",))
-    _check_output("--snapped-output", args.snapped_output, PACKING_EXTS)
+    _check_output("--snapped-output", args.snapped_output)
     _check_output("--plot", args.plot, FIGURE_EXTS)
 
 
@@ -153,12 +193,15 @@ def _load(args):
     if args.scene:
         from .scenes import SCENES, scene
 
+        for option, value in (("--format", args.format_in), ("--frame", args.frame), ("--dim", args.dim)):
+            if value is not None:
+                raise _bad(option, "reads a FILE, not a --scene", value)
         if args.scene not in SCENES:
             raise _bad("--scene", f"unknown scene (choose from {', '.join(SCENES)})", args.scene)
         return scene(args.scene), {}, {}
     from .io import read_packing
 
-    return read_packing(args.file)
+    return read_packing(args.file, args.format_in, frame=args.frame, dim=args.dim)
 
 
 def snap_report(snap: dict) -> list[str]:
@@ -196,7 +239,7 @@ def _cmd_certify(args):
     snap = None
     if args.snap:
         from .errors import SnapError
-        from .io import json_ready, save_packing
+        from .io import json_ready, write_packing
         from .snap import snap_to_contact
 
         try:
@@ -207,8 +250,8 @@ def _cmd_certify(args):
         else:
             packing, snap = result.packing, {"ok": True, **json_ready(result.as_dict())}
             if args.snapped_output:
-                save_packing(packing, args.snapped_output, metadata={**metadata, "snap": snap},
-                             extra=extra)
+                write_packing(packing, args.snapped_output, metadata={**metadata, "snap": snap},
+                              extra=extra)
     cert = certify(packing, contact_tol=tol, gap_tol=args.gap_tol, solver=args.solver,
                    rigorous=args.rigorous, keep_rattlers=args.keep_rattlers, rank_rtol=args.rank_rtol,
                    trust_contacts=args.trust_contacts)
@@ -228,6 +271,23 @@ def _cmd_certify(args):
         print(cert.to_json())
     else:
         print("\n".join(([] if snap is None else snap_report(snap)) + [cert.summary()]))
+    return EXIT_OK
+
+
+def _cmd_convert(args):
+    """``jamcert convert IN OUT``: read, then write atomically; one line on stdout."""
+    from .io import format_of, read_packing, write_packing
+
+    _check_output("OUT", args.output, format=args.format_out)
+    fmt_in = format_of(args.input, args.format_in, option="--format-in")
+    pf = read_packing(args.input, fmt_in.name, frame=args.frame, dim=args.dim)
+    fmt_out = format_of(args.output, args.format_out, option="--format-out")
+    write_packing(pf.packing, args.output, fmt_out.name, metadata=pf.metadata, extra=pf.extra)
+    p = pf.packing
+    frame = pf.metadata.get("source", {}).get("frame")
+    where = f" frame {frame}" if frame is not None else ""
+    print(f"{args.input} ({fmt_in.name}{where}) -> {args.output} ({fmt_out.name}): {p.n} particles, "
+          f"{p.dim}D, {'periodic' if p.periodic else 'no box'}, {int(p.frozen.sum())} frozen")
     return EXIT_OK
 
 
@@ -266,11 +326,13 @@ def main(argv=None):
                 return _cmd_scenes(args)
             if args.command == "certify":
                 return _cmd_certify(args)
+            if args.command == "convert":
+                return _cmd_convert(args)
             return args.handler(args)
     except BrokenPipeError:
         _quiet_stdout()
         return EXIT_BROKEN_PIPE
-    except (InvalidPackingError, OSError) as exc:
+    except (InvalidPackingError, MissingExtraError, OSError) as exc:
         if args.debug:
             traceback.print_exc()
         msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__

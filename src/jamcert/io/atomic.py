@@ -19,8 +19,8 @@ def _new_file_mode(path):
 @contextlib.contextmanager
 def _temporary_next_to(path):
     """``(fd, tmp)``: a new file beside ``path`` with the mode other tools would give it
-    (the caller closes ``fd``); on success it replaces ``path``, on any exception it is removed.  An ``OSError`` names
-    ``path``, never the temporary file."""
+    (the caller closes ``fd``); on success it replaces ``path``, on any exception it is
+    removed.  An ``OSError`` names ``path``, never the temporary file."""
     folder = os.path.dirname(os.path.abspath(path))
     try:
         fd, tmp = tempfile.mkstemp(dir=folder, prefix=".tmp-", suffix=os.path.basename(path))

@@ -10,7 +10,8 @@ That program writes a periodic cubic packing of spheres as three files in one fo
 As the program's README says, the final diameters are the stored ones times
 ((1 − ε_f)/(1 − ε_t))^(1/3).  The result is a jamcert :class:`~jamcert.packing.Packing`
 of spheres in the periodic box diag(Lx, Ly, Lz), without a contact list (the program
-writes none).  May import: errors, packing.
+writes none).  `write_packing_generation` writes the three files for such a packing, with
+equal porosities in ``packing.nfo`` (a scale of exactly 1).  May import: errors, packing, io.
 """
 
 from __future__ import annotations
@@ -22,8 +23,11 @@ import numpy as np
 
 from ..errors import InvalidPackingError
 from ..packing import Packing
+from .atomic import atomic_write
+from .native import PackingFile
 
-__all__ = ["diameter_scale", "load_packing_generation"]
+__all__ = ["diameter_scale", "load_packing_generation", "read_packing_generation",
+           "write_packing_generation"]
 
 
 def _field(text, name, source, count=1):
@@ -115,3 +119,50 @@ def load_packing_generation(path, *, conf=None, nfo=None) -> Packing:
     n = data.shape[0]
     return Packing(dim=3, centers=data[:, :3].copy(), semiaxes=np.repeat(radius[:, None], 3, axis=1),
                    orientations=np.tile([1.0, 0.0, 0.0, 0.0], (n, 1)), box=np.diag(box))
+
+
+def read_packing_generation(path, *, frame=None, dim=None) -> PackingFile:
+    """`load_packing_generation` as the format table's reader (one packing, 3D)."""
+    if frame not in (None, 0, -1):
+        raise InvalidPackingError(f"{path}: --frame {frame}: a .xyzd file holds one packing")
+    if dim not in (None, 3):
+        raise InvalidPackingError(f"{path}: packing-generation packings are 3D (got dimension {dim})")
+    return PackingFile(load_packing_generation(path), {"source": {"format": "xyzd"}}, {})
+
+
+def write_packing_generation(packing: Packing, path, *, metadata=None, extra=None) -> None:
+    """Write ``packing`` as ``path`` (.xyzd) and, in its folder, ``generation.conf`` and
+    ``packing.nfo`` (each atomically; existing ones are replaced).
+
+    Raises
+    ------
+    InvalidPackingError
+        A packing the program cannot hold: not 3D, no periodic box or a box that is not
+        diag(Lx, Ly, Lz), particles that are not spheres, frozen particles.
+    """
+    path = os.fspath(path)
+    fail = None
+    if packing.dim != 3:
+        fail = f"dim: packing-generation packings are 3D (got {packing.dim})"
+    elif not packing.periodic:
+        fail = "box: packing-generation packings are periodic (got no box)"
+    elif np.any(packing.box != np.diag(np.diag(packing.box))):
+        fail = f"box: packing-generation boxes are diag(Lx, Ly, Lz) (got {packing.box.tolist()})"
+    elif np.any(packing.semiaxes != packing.semiaxes[:, :1]):
+        bad = int(np.flatnonzero(np.any(packing.semiaxes != packing.semiaxes[:, :1], axis=1))[0])
+        fail = (f"semiaxes[{bad}]: packing-generation particles are spheres (got "
+                f"{packing.semiaxes[bad].tolist()})")
+    elif packing.frozen.any():
+        fail = f"frozen: packing-generation has no frozen particles ({int(packing.frozen.sum())} here)"
+    if fail:
+        raise InvalidPackingError(f"{path}: {fail}")
+    folder = os.path.dirname(os.path.abspath(path))
+    data = np.column_stack([packing.centers, 2 * packing.semiaxes[:, 0]]).astype("<f8")
+    with atomic_write(path, "wb") as fh:
+        fh.write(data.tobytes())
+    size = " ".join(repr(float(v)) for v in np.diag(packing.box))
+    with atomic_write(os.path.join(folder, "generation.conf"), "w", encoding="utf-8") as fh:
+        fh.write(f"Particles count: {packing.n}\nPacking size: {size}\n")
+    porosity = repr(1.0 - packing.volume_fraction())
+    with atomic_write(os.path.join(folder, "packing.nfo"), "w", encoding="utf-8") as fh:
+        fh.write(f"N: {packing.n}\nTheoretical Porosity: {porosity}\nFinal Porosity: {porosity}\n")
