@@ -92,7 +92,7 @@ def triclinic_parameters(box, fmt):
     d = box.shape[0]
     upper = [(i, j) for i in range(d) for j in range(i + 1, d) if box[i, j] != 0]
     if upper or not (np.diag(box) > 0).all():
-        where = f"box[{upper[0][0]}][{upper[0][1]}] = {box[upper[0]]!r}" if upper else \
+        where = f"box[{upper[0][0]}][{upper[0][1]}] = {float(box[upper[0]])!r}" if upper else \
             f"diagonal {np.diag(box).tolist()}"
         raise InvalidPackingError(
             f"box: {fmt} holds lattices a = (Lx, 0, 0), b = (xy, Ly, 0), c = (xz, yz, Lz) with "

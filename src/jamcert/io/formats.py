@@ -147,6 +147,7 @@ def write_packing(packing: Packing, path, format=None, *, metadata=None, extra=N
     fmt = format_of(path, format, option="--format-out")
     if packing.contacts is not None and fmt.name not in _NATIVE:
         warnings.warn(f"{os.fspath(path)}: contacts: {fmt.name} has no contact list; the "
-                      f"{len(packing.contacts)} listed contacts are not written (a reader finds contacts from the gaps)",
+                      f"{len(packing.contacts)} listed contacts are not written (a reader finds contacts "
+                      "from the gaps)",
                       InputWarning, stacklevel=2)
     fmt.write(packing, path, metadata=metadata, extra=extra)

@@ -74,24 +74,36 @@ def _type_semiaxes(frame, fl, k, dim, source):
             raise InvalidPackingError(f"{source}: particles/type_shapes: {len(out)} shapes for "
                                       f"{len(types)} types")
         return np.array(out)
-    state = frame.state or {}
-    if "hpmc/ellipsoid/a" in state:
-        abc = [np.asarray(state[f"hpmc/ellipsoid/{x}"], dtype=float) for x in "abc"]
+    def state(name):  # gsd >= 4 no longer reads state/: the file layer does, frame k else 0
+        for j in (k, 0):
+            if fl.chunk_exists(frame=j, name=f"state/hpmc/{name}"):
+                return np.asarray(fl.read_chunk(frame=j, name=f"state/hpmc/{name}"), dtype=float)
+        return None
+
+    abc = [state(f"ellipsoid/{x}") for x in "abc"]
+    if all(v is not None for v in abc):
+        if not len(abc[0]) == len(abc[1]) == len(abc[2]) >= len(types):
+            raise InvalidPackingError(f"{source}: state/hpmc/ellipsoid/{{a,b,c}}: {[len(v) for v in abc]} "
+                                      f"values for {len(types)} types")
         return np.stack(abc, axis=1)[:, :dim]
-    if "hpmc/sphere/radius" in state:
-        r = np.asarray(state["hpmc/sphere/radius"], dtype=float)
-        return np.repeat(r[:, None], dim, axis=1)
+    radius = state("sphere/radius")
+    if radius is not None:
+        return np.repeat(radius[:, None], dim, axis=1)
     if any(fl.chunk_exists(frame=j, name="particles/diameter") for j in (k, 0)):
         return None  # per-particle diameters (spheres), read by the caller
     raise InvalidPackingError(f"{source}: no particle shapes: particles/type_shapes, "
                               "state/hpmc/{ellipsoid,sphere}/… and particles/diameter are all missing")
 
 
-def _float32_fields(frame):
-    """The names of chunks whose float32 values limit the contacts' resolution."""
+def _float32_fields(frame, fl, k):
+    """The names of chunks stored as float32 that limit the contacts' resolution (a chunk the
+    file leaves out takes the schema's default, which is exact)."""
+    def stored(name):
+        return any(fl.chunk_exists(frame=j, name=name) for j in (k, 0))
+
     p = frame.particles
     names = [f"particles/{n}" for n in ("position", "orientation")
-             if getattr(p, n) is not None and np.asarray(getattr(p, n)).dtype == np.float32]
+             if stored(f"particles/{n}") and np.asarray(getattr(p, n)).dtype == np.float32]
     box = np.asarray(frame.configuration.box)
     if box.dtype == np.float32 and np.any(np.mod(box.astype(float), FLOAT32_EXACT_BOX_GRID) != 0):
         names.append("configuration/box")
@@ -133,11 +145,11 @@ def read_gsd(path, *, frame=None, dim=None) -> PackingFile:
         n_frames = len(traj)
         k = pick_frame(n_frames, frame, path)
         f = traj[k]
-        low = _float32_fields(f)
+        low = _float32_fields(f, fl, k)
         box6 = np.asarray(f.configuration.box, dtype=float)
         file_dim = 2 if box6[2] == 0 else 3
         if dim is not None and int(dim) != file_dim:
-            raise InvalidPackingError(f"{path}: configuration/box: Lz = {box6[2]!r} makes the file "
+            raise InvalidPackingError(f"{path}: configuration/box: Lz = {float(box6[2])!r} makes the file "
                                       f"{file_dim}D, not {dim}D")
         d = file_dim
         n = int(f.particles.N)
@@ -162,10 +174,10 @@ def read_gsd(path, *, frame=None, dim=None) -> PackingFile:
     if d == 2:
         if xz or yz:
             raise InvalidPackingError(f"{path}: configuration/box: a 2D box (Lz = 0) with tilts xz = "
-                                      f"{xz!r}, yz = {yz!r}")
+                                      f"{float(xz)!r}, yz = {float(yz)!r}")
         if np.any(pos[:, 2] != 0):
             bad = int(np.flatnonzero(pos[:, 2] != 0)[0])
-            warnings.warn(f"{path}: particles/position[{bad}]: z = {pos[bad, 2]!r} in a 2D box is "
+            warnings.warn(f"{path}: particles/position[{bad}]: z = {float(pos[bad, 2])!r} in a 2D box is "
                           "dropped", InputWarning, stacklevel=2)
         orientations = quaternions_to_angles(ori, path, "particles/orientation")
         centers = pos[:, :2]

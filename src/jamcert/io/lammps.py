@@ -209,7 +209,8 @@ def _packing(source, d, pos, semiaxes3, quats, periodic, params, frozen, qname):
     lx, ly, lz, xy, xz, yz = params
     if d == 2:
         if xz or yz:
-            raise InvalidPackingError(f"{source}: box: a 2D packing with tilts xz = {xz!r}, yz = {yz!r}")
+            raise InvalidPackingError(f"{source}: box: a 2D packing with tilts xz = {float(xz)!r}, "
+                                      f"yz = {float(yz)!r}")
         ori = quaternions_to_angles(quats, source, qname)
         return Packing(2, pos[:, :2], semiaxes3[:, :2], ori,
                        box=lattice_rows(2, lx, ly, lz, xy, xz, yz) if periodic else None, frozen=frozen)
