@@ -58,12 +58,14 @@ def certify_value(action, tmp):
     return {
         "output": [tmp / "cert.json"], "contact_tol": [1e-9], "gap_tol": [1e-12],
         "rank_rtol": [1e-9], "solver": ["highs"], "snapped_output": [tmp / "snapped.json"],
-        "plot": [tmp / "fig.png"],
+        "plot": [tmp / "fig.png"], "format_in": ["json"], "frame": [0], "dim": [2],
     }.get(action.dest, [])
 
 
 def certify_expected(dests, packing):
     """The documented status of ``certify`` with these options (independent of the run)."""
+    if {"format_in", "frame", "dim"} & set(dests):
+        return {2}  # how a FILE is read: refused with --scene
     if "snapped_output" in dests and "snap" not in dests:
         return {2}  # --snapped-output needs --snap
     if "plot" in dests and packing.dim != 2:
@@ -169,7 +171,7 @@ def test_version(capsys):
     (["certify", "--scene", "fig5", "--rank-rtol", "1"], "--rank-rtol"),
     (["certify", "--scene", "fig5", "-o", "/no/such/dir/c.json"], "--output"),
     (["certify", "--scene", "fig5", "-o", "cert.txt"], "--output"),
-    (["certify", "--scene", "fig5", "--snap", "--snapped-output", "s.xyz"], "--snapped-output"),
+    (["certify", "--scene", "fig5", "--snap", "--snapped-output", "s.pdb"], "--snapped-output"),
     (["certify", "--scene", "fig5", "--plot", "fig.bmpx"], "--plot"),
     (["certify", "--scene", "sphere_among_four", "--plot", "fig.png"], "--plot"),
     (["certify", "--scene", "fig5", "--bogus"], "--bogus"),

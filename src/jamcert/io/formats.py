@@ -124,12 +124,15 @@ def read_packing(path, format=None, *, frame=None, dim=None) -> PackingFile:
         ``metadata["source"]`` (format, frame) and no extra fields.
     """
     path = os.fspath(path)
+    if not os.path.exists(path):
+        raise InvalidPackingError(f"{path}: no such file")
+    is_dir = os.path.isdir(path)
+    if is_dir and format in (None, "xyzd") and not os.path.exists(os.path.join(path, "packing.xyzd")):
+        raise InvalidPackingError(f"{path}: a directory, not a packing file (a folder is read when it "
+                                  "holds packing-generation's packing.xyzd)")
     fmt = format_of(path, format)
-    if fmt.name != "xyzd" or not os.path.isdir(path):
-        if not os.path.exists(path):
-            raise InvalidPackingError(f"{path}: no such file")
-        if os.path.isdir(path):
-            raise InvalidPackingError(f"{path}: a directory, not a packing file")
+    if is_dir and fmt.name != "xyzd":
+        raise InvalidPackingError(f"{path}: a directory, not a {fmt.name} file")
     return fmt.read(path, frame=frame, dim=dim)
 
 
