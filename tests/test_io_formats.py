@@ -229,6 +229,26 @@ def test_gsd_hoomd2_state_and_frames(tmp_path):
         read_packing(tmp_path / "h2.gsd", frame=3)
 
 
+def test_gsd_hoomd2_2d_box_with_lz_1(tmp_path):
+    import gsd.fl
+
+    p = _triclinic_2d()
+    with gsd.fl.open(str(tmp_path / "h2d.gsd"), mode="w", application="HOOMD-blue v2.9.7",
+                     schema="hoomd", schema_version=[1, 3]) as fl:
+        fl.write_chunk("configuration/dimensions", np.array([2], dtype=np.uint8))
+        fl.write_chunk("configuration/box", np.array([9.0, 8.0, 1.0, 2.5 / 8.0, 0, 0], dtype=np.float32))
+        fl.write_chunk("particles/N", np.array([p.n], dtype=np.uint32))
+        fl.write_chunk("state/hpmc/sphere/radius", np.array([0.75], dtype=np.float32))
+        pos = np.column_stack([p.centers, np.zeros(p.n)])
+        fl.write_chunk("particles/position", pos)
+        fl.end_frame()
+    q = read_packing(tmp_path / "h2d.gsd").packing
+    assert q.dim == 2 and np.all(q.semiaxes == 0.75)
+    np.testing.assert_allclose(q.box, p.box, rtol=1e-15)
+    with pytest.raises(InvalidPackingError, match="configuration/dimensions makes the file 2D, not 3D"):
+        read_packing(tmp_path / "h2d.gsd", dim=3)
+
+
 def test_float32_gsd_warns_and_snap_recovers_the_verdict(tmp_path):
     p = _rotated(scene("ellipse_among_four"))
     lo = p.centers.min(axis=0) - 8

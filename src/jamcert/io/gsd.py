@@ -10,7 +10,8 @@ Conventions of the schema (docs/formats.md):
   θ = 2·atan2(z, w).
 * ``configuration/box`` is ``[Lx, Ly, Lz, xy, xz, yz]`` with *dimensionless* tilts: the
   lattice is a = (Lx, 0, 0), b = (xy·Ly, Ly, 0), c = (xz·Lz, yz·Lz, Lz), centred at 0;
-  Lz = 0 means 2D.  Centres are kept as stored (jamcert needs no origin).
+  Lz = 0 means 2D, unless ``configuration/dimensions`` is stored (HOOMD 2 wrote 2D boxes
+  with Lz = 1 and dimensions = 2).  Centres are kept as stored (jamcert needs no origin).
 * A chunk missing from frame k is the one of frame 0, else the schema's default.
 
 HOOMD boxes are always periodic and the schema has no frozen particles: jamcert keeps both
@@ -147,10 +148,14 @@ def read_gsd(path, *, frame=None, dim=None) -> PackingFile:
         f = traj[k]
         low = _float32_fields(f, fl, k)
         box6 = np.asarray(f.configuration.box, dtype=float)
-        file_dim = 2 if box6[2] == 0 else 3
-        if dim is not None and int(dim) != file_dim:
-            raise InvalidPackingError(f"{path}: configuration/box: Lz = {float(box6[2])!r} makes the file "
-                                      f"{file_dim}D, not {dim}D")
+        # HOOMD 2 wrote 2D boxes with Lz = 1 and said so in configuration/dimensions
+        stored = [j for j in (k, 0) if fl.chunk_exists(frame=j, name="configuration/dimensions")]
+        file_dim = int(fl.read_chunk(frame=stored[0], name="configuration/dimensions")[0]) if stored else (
+            2 if box6[2] == 0 else 3)
+        why = "configuration/dimensions" if stored else f"configuration/box: Lz = {float(box6[2])!r}"
+        if file_dim not in (2, 3) or (dim is not None and int(dim) != file_dim):
+            raise InvalidPackingError(f"{path}: {why} makes the file {file_dim}D"
+                                      + ("" if dim is None else f", not {dim}D"))
         d = file_dim
         n = int(f.particles.N)
         if n == 0:
