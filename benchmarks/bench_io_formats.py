@@ -62,9 +62,11 @@ def main():
             rows.append((name, os.path.getsize(path), tw, tr, err))
     ref_w, ref_r = rows[0][2], rows[0][3]
     print(f"N = {args.n} ellipsoids, periodic triclinic box; best of {args.repeat}")
-    print(f"{'format':<12} {'bytes':>11} {'write s':>9} {'x json':>7} {'read s':>9} {'x json':>7} {'max |dr|':>9}")
+    print(f"{'format':<12} {'bytes':>11} {'write s':>9} {'x json':>7} {'read s':>9} {'x json':>7} "
+          f"{'max |dr|':>9}")
     for name, size, tw, tr, err in rows:
-        print(f"{name:<12} {size:>11,d} {tw:>9.4f} {tw / ref_w:>7.2f} {tr:>9.4f} {tr / ref_r:>7.2f} {err:>9.1e}")
+        print(f"{name:<12} {size:>11,d} {tw:>9.4f} {tw / ref_w:>7.2f} {tr:>9.4f} {tr / ref_r:>7.2f} "
+              f"{err:>9.1e}")
 
 
 if __name__ == "__main__":
