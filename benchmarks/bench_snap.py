@@ -84,11 +84,14 @@ def anchor_packing(binary, cache, n, seed):
         side = (n * np.pi / 6 / 0.64) ** (1 / 3)  # the theoretical density of its README
         conf = ("Particles count: {n}\nPacking size: {L!r} {L!r} {L!r}\nGeneration start: {start}\n"
                 "Seed: {seed}\nSteps to write: 100000000\nBoundaries mode: 1\n"
-                "Contraction rate: 1.328910e-002\nGeneration mode: 1\n")
+                "Contraction rate: 1.328910e-002\n")
         t = time.perf_counter()
         for start, flag in ((1, "-fba"), (0, "-ls")):
             with open(os.path.join(work, "generation.conf"), "w") as fh:
                 fh.write(conf.format(n=n, L=side, start=start, seed=seed))
+            nfo = os.path.join(work, "packing.nfo")
+            if os.path.exists(nfo):  # the code skips a folder that has one
+                os.remove(nfo)
             subprocess.run([binary, flag], cwd=work, check=True, stdout=subprocess.DEVNULL)
         print(f"[anchor made {n} spheres in {time.perf_counter() - t:.1f} s]", flush=True)
         os.replace(work, out)

@@ -499,9 +499,12 @@ LP_BREAK_MIN_RATIO = 2.0
 #: moves to the jamming point are of the order of the gaps), at most SNAP_MAX_STEP.
 LP_DELTA0_FACTOR = 10.0
 
-#: Pairs with ζ below LP_NEAR_RADII × ℓ are linearised in each LP (a step of ℓ changes
-#: ζ by about 2ℓ per particle, so ten keeps a margin), besides the proposed contacts.
-LP_NEAR_RADII = 10.0
+#: Pairs with ζ below LP_NEAR_RADII × ℓ are linearised in each LP (a step of ℓ moves
+#: each particle by ℓ smallest semiaxes, which changes ζ by at most about 2ℓ per particle,
+#: 4ℓ per pair), besides the proposed contacts; a pair left out that closes anyway is
+#: caught by the exact-ζ restoration.  10 made the LPs of the packing-generation climb
+#: 2,700 rows instead of ~1,900.
+LP_NEAR_RADII = 4.0
 
 #: Cost, in δt per unit ℓ, of moving every DOF of the LP chain by ℓ (an L1 term): it
 #: stops moves along floppy modes that gain nothing, and is far below the LP's gains

@@ -194,7 +194,8 @@ def _lp_step(current, dof, unit, grow, net, ell):
     every DOF by ℓ costs LP_MOVE_PENALTY·ℓ in δt.  Without it a move along a floppy mode,
     which gains nothing at first order, is as good as none, and the simplex goes to a
     vertex of the box: near the jamming point of ``ellipsoid_among_six`` it rotated the
-    ellipsoid by 2e-7 to a point where H_V was no longer negative definite.
+    ellipsoid by 2e-7 to a point where H_V was no longer negative definite, and even
+    the first step from the shrunk scene (gaining 1e-5) slid it by 5e-9.
     """
     system = assemble(current, net, dof)
     A = system.A.tocsc()

@@ -210,6 +210,8 @@ def _solve_network(packing, contact_list, f0, grow, tol, max_iter, amin):
     -------
     NetworkSolve
     """
+    if not len(contact_list):
+        raise SnapError("snap_to_contact: no contacts to solve for (an empty contact set)")
     contacted = np.zeros(packing.n, dtype=bool)
     for i, j, _ in contact_list:
         contacted[i] = contacted[j] = True
