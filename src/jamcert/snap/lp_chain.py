@@ -44,6 +44,7 @@ from ..geometry.contacts import (
     near_contact_cluster,
     pair_key,
     pair_keys,
+    remove_rattlers,
 )
 from ..opt.solve import solve_box_lp
 from ..packing import Packing, dof_model, local_width
@@ -187,7 +188,7 @@ def propose_contacts(packing: Packing, net: ContactNetwork | None = None) -> Pro
                     float(zs[0]), int((zs < 0).sum()), few)
 
 
-def _lp_step(current, dof, unit, grow, net, ell):
+def _lp_step(current, dof, unit, grow, net, ell, penalised=True):
     """Solve the LP (module docstring) on the pairs of ``net``; (δQ, δt, y) or None.
 
     δQ = δQ⁺ − δQ⁻ with a cost of ``LP_MOVE_PENALTY``/(n u_k) per unit of |δQ_k|: moving
@@ -201,6 +202,11 @@ def _lp_step(current, dof, unit, grow, net, ell):
     A = system.A.tocsc()
     c = size_derivative(current, net, grow)
     n = A.shape[0]
+    if not penalised:  # the multipliers alone: those of a vertex, a self-stress exactly
+        G = sp.hstack([A.T, sp.csc_matrix(c[:, None])], format="csc")
+        bound = np.concatenate([ell * unit, [ell]])
+        res = solve_box_lp(np.r_[np.zeros(n), -1.0], G, -net.zeta, -bound, bound)
+        return (None if res.status != "optimal" else (res.x[:n], float(res.x[n]), res.y)), res
     G = sp.hstack([A.T, -A.T, sp.csc_matrix(c[:, None])], format="csc")
     penalty = LP_MOVE_PENALTY / (max(n, 1) * unit)
     cost = np.concatenate([penalty, penalty, [-1.0]])
@@ -210,6 +216,32 @@ def _lp_step(current, dof, unit, grow, net, ell):
     if res.status != "optimal":
         return None, res
     return (res.x[:n] - res.x[n:2 * n], float(res.x[2 * n]), res.y), res
+
+
+def _without_rattlers(packing: Packing, contacts):
+    """``contacts`` without those of rattlers (fewer than d + 1 loaded contacts, recursively,
+    as `jamcert.certify` removes them): a particle held by one or two forces has a
+    mechanism they do not block, which leaves the polish's KKT system singular (measured:
+    the end point of the packing-generation chain)."""
+    if not contacts:
+        return contacts
+    ci = np.array([c[0] for c in contacts])
+    cj = np.array([c[1] for c in contacts])
+    _, keep = remove_rattlers(packing.n, packing.dim, ci, cj, packing.frozen)
+    return [c for c, k in zip(contacts, keep, strict=True) if k]
+
+
+def _polish(current, contacts, fa, grow, tol, max_iter, amin) -> NewtonRounds:
+    """Newton polish from the LP's multipliers, else from the least-squares stress.
+
+    The move penalty leaves the LP's multipliers a self-stress only to ‖A y‖ ~ the
+    penalty, and Newton from them can meet a singular system where the polish from the
+    least-squares stress of the active pairs (`jamcert.snap.newton.initial_stress`) ends
+    in zero steps (measured: the end point of the packing-generation chain)."""
+    try:
+        return newton_rounds(current, contacts, fa, grow, tol, max_iter, amin)
+    except SnapError:
+        return newton_rounds(current, contacts, None, grow, tol, max_iter, amin)
 
 
 def lp_chain(packing: Packing, proposed, grow, tol: float, max_iter: int, amin: float,
@@ -251,7 +283,7 @@ def lp_chain(packing: Packing, proposed, grow, tol: float, max_iter: int, amin: 
     ell = min(LP_DELTA0_FACTOR * zmax, SNAP_MAX_STEP)
     total = np.zeros((packing.n, local_width(d)))
     log_scale = 0.0
-    history, polish_error, last_active, climb, retry_at = [], None, None, 0, 0
+    history, polish_error, was_small, climb, retry_at = [], None, False, 0, 0
     if float(np.abs(allnet.zeta[listed]).max(initial=0.0)) <= POLISH_ZETA:
         # the proposed contacts touch already: the packing sits at (or within rounding of)
         # the jamming point of that network, where the LP gains nothing at first order and
@@ -316,12 +348,26 @@ def lp_chain(packing: Packing, proposed, grow, tol: float, max_iter: int, amin: 
         # LP resolves (its feasibility tolerance; it then "gains" up to ℓ from rounding)
         floor = ell <= LP_DONE_DT
         small = abs(dt) <= LP_DONE_DT and (abs(dt) <= LP_DONE_SLOPE * ell or floor)
-        if small and (active == last_active or floor) and it >= retry_at:
-            contacts = sorted(active)
+        if small and (was_small or floor) and it >= retry_at:
+            # the multipliers of the penalised LP are a self-stress only to ‖A y‖ ~ the
+            # penalty, and its active set can hold a mechanism that leaves Newton's system
+            # singular (measured: the end of the packing-generation chain); the plain LP
+            # at the point reached gives a vertex's exact ones (the move is not taken)
+            sel = np.flatnonzero((allnet.zeta < LP_NEAR_RADII * ell) | np.array(
+                [k in keep for k in net_keys(allnet)], dtype=bool))
+            pnet = allnet.select(sel)
+            # (at ℓ below the gaps every row is slack and the multipliers vanish)
+            plain, _ = _lp_step(current, dof, unit, grow, pnet, max(ell, LP_DONE_DT),
+                                penalised=False)
+            if plain is not None:
+                keys, y = [net_keys(allnet)[k] for k in sel], plain[2]
+                act = y > LP_ACTIVE * max(float(y.max(initial=0.0)), 1e-300)
+                active = frozenset(k for k, a in zip(keys, act, strict=True) if a)
+            contacts = _without_rattlers(packing, sorted(active))
             amap = dict(zip(keys, y, strict=True))
             fa = np.array([amap[k] for k in contacts])
             try:
-                out = newton_rounds(current, contacts, fa, grow, tol, max_iter, amin)
+                out = _polish(current, contacts, fa, grow, tol, max_iter, amin)
             except SnapError as exc:  # not yet close enough: go on
                 polish_error = str(exc)
                 retry_at = it + LP_REPOLISH_LPS
@@ -329,7 +375,7 @@ def lp_chain(packing: Packing, proposed, grow, tol: float, max_iter: int, amin: 
                 return ChainResult(out, total, log_scale, it + 1, history, contacts)
         if not accept and ell < LP_MIN_DELTA:
             break
-        last_active = active
+        was_small = small
     raise SnapError(f"snap_to_contact: the LP chain found no jamming point after {len(history)} "
                     f"LPs (trust radius {ell:.3g}; last Newton polish: "
                     f"{polish_error or 'not tried'})")
