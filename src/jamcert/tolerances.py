@@ -554,3 +554,78 @@ MD_CONTACT_NETWORK_MIN_PRESSURE = 5e3
 
 #: Motion components below this fraction of the largest one are not drawn.
 PLOT_MOTION_RTOL = 1e-9
+
+# ──── Pre-stress bundle (several self-stresses without a floppy basis) ───────────
+
+#: Bottom eigenvectors of H_k(w) computed per iterate of `opt.bundle.maximise_min_eig`,
+#: each a cut of the model: near the optimum λ_min is multiple (lattices: many floppy
+#: modes at the same curvature) and one supergradient per iterate zig-zags.
+BUNDLE_N_EIGS = 8
+
+#: Iterations of the bundle method before it gives up (``max_iter``).
+BUNDLE_MAX_ITER = 200
+
+#: The method stops when the model predicts an increase of φ below this fraction of |φ|
+#: (plus the caller's zero tolerance): the verdict needs the sign of φ with margin, and
+#: the rigorous proof a margin of the order of φ itself, not φ to many digits.
+BUNDLE_GAP_RTOL = 1e-2
+
+#: A step is "serious" (the stability centre moves) when φ rises by at least this fraction
+#: of the model's predicted increase (the usual descent parameter of proximal bundle
+#: methods, 0.1).
+BUNDLE_DESCENT_FRACTION = 0.1
+
+#: The first step moves the stress by about this fraction of its norm (the proximal weight
+#: ρ = ‖supergradient‖ / (fraction · ‖w‖)); ρ then halves after serious steps and doubles
+#: after null steps.
+BUNDLE_STEP_FRACTION = 0.1
+
+#: The master QP keeps at most this many cuts (those with a zero multiplier are dropped
+#: beyond): its dense rows cost n_ss each, so memory and time stay bounded.
+BUNDLE_MAX_CUTS = 400
+
+#: The eigensolve of H_k(w) shifts to −(1 + this)·(Gershgorin bound on λ_max(H)), strictly
+#: below the spectrum: the LDLᵀ of H_k − σI then has positive pivots, and 10 % keeps the
+#: nearest eigenvalue clear of σ whatever rounding does to the bound.
+BUNDLE_SHIFT_MARGIN = 0.1
+
+#: Each eigensolve shifts this fraction of |λ_min| of the previous iterate below it (the
+#: LDLᵀ inertia checks that the shift is under the spectrum): the bottom eigenvalues are
+#: then well separated in (H_k − σI)⁻¹.  Measured on the 40×40 lattice at its optimum
+#: (eight eigenvalues within 0.2 %): 222/332/462 solves at 1/3/5 %, ~7000 far below;
+#: 3 % leaves room for the next iterate's λ_min to drop without a second factorisation.
+BUNDLE_SHIFT_GAP = 0.03
+
+#: ARPACK's Lanczos basis is this many times the number of eigenpairs (scipy's default is
+#: 2k + 1): on the clustered bottom of H_k, 5k needed 3× fewer solves (40×40 lattice).
+BUNDLE_NCV_FACTOR = 5
+
+#: ARPACK's relative accuracy on the eigenvalues (default: machine precision).  A cut is
+#: valid for any vector, and the verdict is re-checked by an LDLᵀ inertia; 1e-10 halved the
+#: solves against full precision on the 40×40 lattice.
+BUNDLE_EIG_RTOL = 1e-10
+
+#: Symmetric matrices up to this side get their eigenpairs from LAPACK's dense eigh (faster
+#: than a factorisation plus ARPACK there, and exact-rank-safe); larger ones by shift-invert.
+DENSE_EIG_MAX_N = 400
+
+#: The master QP starts with the stress rows of the BUNDLE_STRESS_ROWS·n_ss smallest forces
+#: and adds violated ones (constraint generation): with all M dense rows Clarabel took
+#: 0.7 s per master on the 40×40 lattice (M = 2964, n_ss = 76), most of the run.
+BUNDLE_STRESS_ROWS = 4
+
+#: A stress row outside the master counts as violated when (S w − f_min)_i is below
+#: −BUNDLE_ROW_RTOL·max slack: Clarabel's own feasibility accuracy (1e-8) plus a decade.
+BUNDLE_ROW_RTOL = 1e-7
+
+#: The smallest force the bundle method allows (mean force 1), so that its answer is a
+#: strict self-stress beyond the margins band of STRESS_SIGN_RTOL (min f / max f ≥ 1e-5 for
+#: max f ≤ 10, against 10 × 1e-8); it costs at most this fraction of the optimum (concavity).
+#: Lowered to half the LP (13) ε* when that is smaller.
+BUNDLE_F_MIN = 1e-4
+
+#: With several self-stresses, the pre-stress SDP on the dense floppy basis is used up to
+#: this many floppy modes; beyond, the bundle method on H_k (`opt.bundle`), which needs no
+#: dense basis (and the sparse route then skips the dense SVD).  Measured in one run on 2
+#: shared cores (benchmarks/bench_prestress.py, docs/scale.md "Several self-stresses").
+PRESTRESS_SDP_MAX_FLOPPY = 100

@@ -19,6 +19,7 @@ from ..tolerances import (
     DECISION_BAND,
     LP13_BASIS_MAX,
     MIN_GAP,
+    PRESTRESS_SDP_MAX_FLOPPY,
     RANK_RTOL,
     STRESS_EPS_TOL,
     STRESS_RESIDUAL_FACTOR,
@@ -74,7 +75,8 @@ def find_null_spaces(system, *, rank_rtol, sparse_first_dof, dense_dof_limit):
         result = NullSpaceResult(n_ss, n_fl, S=S, sigma_max=spec.sigma_max, gap=spec.gap,
                                  zero_rtol=spec.zero_rtol, complete=spec.complete)
         # several stresses and floppy modes need V for H_V and the SDP: dense if affordable
-        sparse_first = not (n_ss > 1 and n_fl > 0 and nf <= dense_dof_limit)
+        # and the SDP is the faster method (beyond, the bundle method needs no V)
+        sparse_first = not (n_ss > 1 and 0 < n_fl <= PRESTRESS_SDP_MAX_FLOPPY and nf <= dense_dof_limit)
     if not sparse_first:
         dense = null_spaces(A, rank_rtol=rank_rtol)
         record = {"route": "dense SVD", "residuals": dense.residuals, "gap": dense.gap,

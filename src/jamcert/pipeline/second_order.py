@@ -23,13 +23,18 @@ from ..tolerances import (
     DECISION_BAND,
     HK_FLOPPY_RTOL,
     HK_SHIFT_RTOL,
+    BUNDLE_F_MIN,
     HV_EIG_RTOL,
+    LP13_BASIS_MAX,
     PAPER_K,
+    PRESTRESS_SDP_MAX_FLOPPY,
+    RANK_RTOL,
+    STRESS_RESIDUAL_FACTOR,
     SDP_FLEX_MAX_TRIES,
     SDP_STRESS_RESIDUAL_RTOL,
     STRESS_SIGN_RTOL,
 )
-from .margins import sign_class
+from .margins import BELOW, side, sign_class
 from .stages import Backbone, NullSpaceResult, Outcome, inconclusive, preceded_by
 from .witness import find_witness
 
@@ -60,6 +65,10 @@ def hv_test(backbone: Backbone, system, nulls: NullSpaceResult, f, *, solver, cl
     if sign == "negative":
         return Outcome("jammed", 2, "numerical", "H_V = V^T H(f) V is negative definite for a strict "
                        "self-stress (pre-stress stable)", f=f, max_eig=lmax, checks=checks)
+    if nulls.n_stresses > 1 and nulls.n_floppy > PRESTRESS_SDP_MAX_FLOPPY:
+        # the dense SDP would be slow here (docs/lp_sdp.md): the bundle method needs no V
+        return preceded_by(checks, prestress_bundle(backbone, system, nulls, f, solver=solver,
+                                                    clock=clock))
     if nulls.n_stresses > 1:
         return preceded_by(checks, prestress_sdp(backbone, system, nulls, f, lmax, solver=solver,
                                                  clock=clock))
@@ -241,6 +250,10 @@ def hk_test(backbone: Backbone, system, nulls: NullSpaceResult, f, *, solver, cl
         return Outcome("jammed", 2, "numerical", f"H_k = k A A^T - H(f) is positive definite "
                        f"(k = {k_eig:.3g}, lambda_min = {lmin:.3g}; LDL^T inertia 0 negative)", f=f,
                        checks=checks)
+    if nulls.n_stresses > 1 and nulls.S is not None:
+        # the LP (13) stress does not do: maximise λ_min(H_k) over every self-stress
+        return preceded_by(checks, prestress_bundle(backbone, system, nulls, f, solver=solver,
+                                                    clock=clock))
     why = "it is zero within tolerance"
     if lmin < -tol:
         # an eigenvector of H_k is floppy only up to O(‖H‖/kσ²): project it on null(Aᵀ)
@@ -257,9 +270,176 @@ def hk_test(backbone: Backbone, system, nulls: NullSpaceResult, f, *, solver, cl
             checks.update(found.checks)
             why = found.reason
     if nulls.n_stresses > 1:
-        why += "; with several self-stresses the sparse route tries only the LP (13) stress (no SDP)"
+        why += ("; with several self-stresses and no basis of them (overconstrained, more than "
+                f"{LP13_BASIS_MAX}) the sparse route tries only the LP (13) stress")
     return inconclusive(2, f"H_k is not positive definite at k = {k_eig:.3g} (lambda_min = {lmin:.3g}), "
                            f"which proves nothing at finite k, and {why}", checks, f=f)
+
+
+def prestress_bundle(backbone: Backbone, system, nulls: NullSpaceResult, f_lp, *, solver,
+                     clock) -> Outcome:
+    """Several self-stresses without the dense SDP: max over f = S w of λ_min(H_k(w)).
+
+    `jamcert.opt.bundle.maximise_min_eig` from the LP (13) stress, at the stiffness of
+    `hk_test` (k = PAPER_K·max|H(f)|/max|AAᵀ|, Section VI.B: H_k ≻ 0 implies H_V ≺ 0 at any
+    k).  Its answer is re-checked like every other (`bundle_recheck`): f = S w against A
+    (the equilibrium limit of `first_order.find_self_stress`), f strictly positive and
+    H_k(w) − DECISION_BAND·tol·I positive definite by an LDLᵀ inertia, all by the margins
+    rule ⇒ ``jammed`` (numerical; `rigorous.attach_proof` proves the same H_k).  Otherwise
+    the directions the method could not lift — the bottom eigenvectors of the best H_k(w)
+    and the cutting-plane LP's dual point — are candidate flexes (`flex_search`).
+    """
+    from ..opt.bundle import maximise_min_eig, min_eig_stiffness
+
+    S, A = nulls.S, system.A
+    m = A.shape[1]
+    w0 = np.linalg.lstsq(S, f_lp, rcond=None)[0]
+    f0 = S @ w0
+    # the strictest stress LP (13) found bounds how strict the bundle's may be asked to be
+    f_min = min(BUNDLE_F_MIN, 0.5 * float(f0.min()) * m / float(f0.sum()))
+    with clock("bundle"):
+        k = min_eig_stiffness(system, f_lp, PAPER_K)
+        tol = HV_EIG_RTOL * float(abs(system.stress_matrix(f_lp)).max())
+        res = maximise_min_eig(system, S, w0, k, f_min=f_min, floor=DECISION_BAND * tol)
+    record = {"status": res.status, "lambda_min": res.lam, "upper_bound": res.upper, "k": res.k,
+              "iterations": res.iterations, "factorizations": res.factorizations,
+              "f_min": f_min, "message": res.message, "time": res.wall_time}
+    checks = {"bundle": record}
+    f = res.f * (m / res.f.sum())
+    verdict = bundle_recheck(system, nulls, f, res.k, record)
+    if verdict is None:
+        return Outcome("jammed", 2, "numerical", f"a self-stress found by the bundle method makes "
+                       f"H_k = k A A^T - H(f) positive definite (k = {res.k:.3g}, lambda_min = "
+                       f"{res.lam:.3g}; re-checked: |Af|, f > 0, LDL^T inertia of H_k - margin I)",
+                       f=f, checks=checks)
+    found = flex_search(backbone, system, bundle_candidates(system, res), [f, f_lp], -res.lam,
+                        solver=solver, clock=clock)
+    if found.verdict == "not_jammed":
+        return preceded_by(checks, found)
+    bound = "" if res.upper is None else f" (cutting-plane upper bound {res.upper:.3g})"
+    return inconclusive(2, f"several self-stresses and the bundle method found none making H_k "
+                           f"positive definite ({verdict}; best lambda_min = {res.lam:.3g}{bound}, "
+                           f"k = {res.k:.3g}), which proves nothing at finite k, and {found.reason}",
+                        {**checks, **found.checks}, f=f_lp)
+
+
+def bundle_recheck(system, nulls: NullSpaceResult, f, k, record) -> str | None:
+    """Re-check the bundle's stress f (mean 1) against the original matrices.
+
+    Returns None when f is a strict self-stress (‖A f‖/(σ_max‖f‖) below the equilibrium
+    limit, min f/max f positive, both beyond the margins band) and H_k = k A Aᵀ − H(f) is
+    positive definite beyond DECISION_BAND times its zero tolerance (LDLᵀ inertia of
+    H_k − DECISION_BAND·tol·I, independent of the eigensolver), else what failed.  The
+    numbers go into ``record``.
+    """
+    from .first_order import relative_residual
+
+    limit = STRESS_RESIDUAL_FACTOR * max(nulls.zero_rtol, RANK_RTOL)
+    af = relative_residual(system.A, f, nulls.sigma_max)
+    H = system.stress_matrix(f)
+    tol = HV_EIG_RTOL * float(abs(H).max())
+    neg = ldl_inertia((k * system.gram() - H).tocsc(), DECISION_BAND * tol)
+    record.update({"rel_residual_Af": af, "residual_limit": limit, "min_f": float(f.min()),
+                   "max_f": float(f.max()), "n_negative_ldl": neg, "zero_tol": tol})
+    if side(af, limit) != BELOW:
+        return f"its stress fails the equilibrium re-check (|Af|/(|A||f|) = {af:.2g}, limit {limit:.2g})"
+    if sign_class(float(f.min()) / float(f.max()), STRESS_SIGN_RTOL) != "positive":
+        return f"its stress is not strictly positive (min f = {f.min():.3g})"
+    if sign_class(record["lambda_min"], tol) != "positive" or neg != 0:
+        return ("H_k is not positive definite beyond the margin (LDL^T: "
+                f"{neg} eigenvalue(s) below {DECISION_BAND * tol:.2g})")
+    return None
+
+
+def bundle_candidates(system, res):
+    """Candidate floppy directions from a bundle run that did not lift every mode (N_f, K).
+
+    The bottom eigenvectors of the best H_k(w) and the eigenvectors and random samples of
+    the cutting-plane LP's dual point Z = F Fᵀ (`jamcert.opt.sdp.flex_directions`, in the
+    span of [U, F]), each projected on null(Aᵀ): an eigenvector of H_k is floppy only up to
+    O(‖H‖/kσ²).  Returns (Qdot, kinds); directions that stay non-floppy
+    (residual ≥ HK_FLOPPY_RTOL) are dropped.
+    """
+    from ..opt.sdp import flex_directions
+
+    A = system.A
+    basis = res.U if res.dual is None else np.hstack([res.U, res.dual])
+    Q, _ = np.linalg.qr(basis)
+    Z = None
+    if res.dual is not None:
+        Fq = Q.T @ res.dual
+        Z = Fq @ Fq.T
+        Z = Z / np.trace(Z)
+    X, kinds = flex_directions(Z, Q.T @ res.U)
+    kinds = ["hk_eigvec" if kd == "hv_eigvec" else kd for kd in kinds]
+    cols, keep = [], []
+    scale = np.sqrt(abs(system.gram()).max())
+    for j in range(X.shape[1]):
+        x = Q @ X[:, j]
+        z = spla.lsqr(A, x, atol=1e-15, btol=1e-15, iter_lim=20 * A.shape[0])[0]
+        q = x - A @ z
+        nq = float(np.linalg.norm(q))
+        if nq > 0 and np.linalg.norm(A.T @ q) / (scale * nq) < HK_FLOPPY_RTOL:
+            cols.append(q / nq)
+            keep.append(kinds[j])
+    return (np.column_stack(cols) if cols else np.zeros((A.shape[0], 0))), keep
+
+
+def flex_search(backbone: Backbone, system, candidates, stresses, lmax, *, solver, clock) -> Outcome:
+    """LP (18) and the motion check on candidate floppy directions, best screened first.
+
+    ``candidates`` = (Qdot (N_f, K), kinds).  Each q̇ is screened by its least curvature
+    over the known stresses, min_f q̇ᵀH(f)q̇ / M (f ≥ 0 of mean 1: a q̇ some known stress
+    blocks cannot be a strict second-order flex); the best one gets LP (18) and
+    `second_order_witness`, and LP (18)'s dual stress joins the screen.  At most
+    SDP_FLEX_MAX_TRIES tries.  The search of `sdp_flex` without a floppy basis.
+
+    Returns
+    -------
+    Outcome
+        ``not_jammed`` (order 2, witness) or ``inconclusive`` with ``checks["flex_search"]``.
+    """
+    from ..opt import lp
+
+    Qdot, kinds = candidates
+    m = system.A.shape[1]
+    record = {"n_candidates": len(kinds), "tries": []}
+    checks = {"flex_search": record}
+    if not kinds:
+        return inconclusive(2, "no candidate direction is a floppy mode", checks)
+    forms = np.stack([system.quadratic_forms(Qdot[:, j]) for j in range(Qdot.shape[1])])  # (K, M)
+    screen = [np.asarray(f, dtype=float) * (m / np.sum(f)) for f in stresses]
+    zero = HV_EIG_RTOL * float(abs(system.stress_matrix(screen[0])).max())
+    tried = np.zeros(len(kinds), dtype=bool)
+    best, best_eps = None, -np.inf
+    for _ in range(SDP_FLEX_MAX_TRIES):
+        score = np.min(forms @ np.stack(screen).T, axis=1) / m
+        score[tried] = -np.inf
+        j = int(np.argmax(score))
+        if not score[j] > -zero:
+            break  # every candidate left is blocked by a known self-stress
+        tried[j] = True
+        with clock("lp18"):
+            flex = lp.second_order_flex(system.A, forms[j], solver=solver)
+        found = second_order_witness(backbone, system, screen[0], Qdot[:, j], lmax, solver=solver,
+                                     clock=clock, flex=flex)
+        record["tries"].append({"kind": kinds[j], "index": j, "screen": float(score[j]),
+                                "lp18_epsilon": flex.epsilon, "lp18_status": flex.status})
+        if found.verdict == "not_jammed":
+            return Outcome("not_jammed", 2, "witness", f"no self-stress found blocks every floppy mode; "
+                           f"a {kinds[j].replace('_', ' ')} of the search (try {len(record['tries'])}) "
+                           f"is a second-order flex (LP 18, epsilon = {flex.epsilon:.3g}) checked by "
+                           "moving the particles", f=found.f, motion=found.motion,
+                           checks={**checks, **found.checks})
+        eps = -np.inf if flex.epsilon is None else flex.epsilon
+        if best is None or eps > best_eps:
+            best, best_eps = found, eps
+        if flex.f is not None and flex.f.sum() > 0:
+            screen.append(flex.f * (m / flex.f.sum()))
+    n = len(record["tries"])
+    why = (f"none of {n} candidate flexes tried (of {len(kinds)}) passed: {best.reason}" if best is not None
+           else f"every one of the {len(kinds)} candidate flexes is blocked by a known self-stress")
+    return inconclusive(2, why, {**checks, **({} if best is None else best.checks)})
 
 
 def spheres_only(packing) -> bool:

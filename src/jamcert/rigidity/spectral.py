@@ -21,7 +21,14 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from ..tolerances import AUTO_MAX_RTOL, MAX_SPARSE_STRESSES, MIN_GAP, RANK_RTOL, SPARSE_EIG_FLOOR
+from ..tolerances import (
+    AUTO_MAX_RTOL,
+    DENSE_EIG_MAX_N,
+    MAX_SPARSE_STRESSES,
+    MIN_GAP,
+    RANK_RTOL,
+    SPARSE_EIG_FLOOR,
+)
 
 
 def numerical_rank(s, rank_rtol=None, floor=RANK_RTOL):
@@ -149,12 +156,15 @@ def smallest_eigs_shift_invert(M, k=6, shift=-1.0, tol=0.0):
     converges fast (paper Sec. VI.B used −1).
     """
     n = M.shape[0]
-    if n <= 400 or k >= n - 1:
+    if n <= DENSE_EIG_MAX_N or k >= n - 1:
         w, v = np.linalg.eigh(M.toarray() if sp.issparse(M) else M)
         k = max(min(k, n), 1)
         return w[:k], v[:, :k]
     op = ldl_inverse_operator(M, shift)
-    w, v = spla.eigsh(M, k=k, sigma=shift, which="LM", OPinv=op, tol=tol)
+    # a fixed start vector: ARPACK's default is random, which made the run (and, on the
+    # 40×40 lattice's 76-fold zero eigenvalue of AᵀA, its convergence) vary between runs
+    v0 = np.random.default_rng(0).standard_normal(n)
+    w, v = spla.eigsh(M, k=k, sigma=shift, which="LM", OPinv=op, tol=tol, v0=v0)
     order = np.argsort(w)
     return w[order], v[:, order]
 
