@@ -629,3 +629,12 @@ BUNDLE_F_MIN = 1e-4
 #: dense basis (and the sparse route then skips the dense SVD).  Measured in one run on 2
 #: shared cores (benchmarks/bench_prestress.py, docs/scale.md "Several self-stresses").
 PRESTRESS_SDP_MAX_FLOPPY = 100
+
+#: Block inverse iteration (`rigidity.spectral.block_shift_invert`, the sparse null space
+#: of AᵀA once it has more than a handful of zero eigenvalues) stops when every wanted Ritz
+#: pair has ‖Mx − θx‖ ≤ this × ‖M‖₁: a residual r puts the Ritz value within ~r² of a zero
+#: eigenvalue, far below SPARSE_EIG_FLOOR = 1e-14, and 1e-10 is well above rounding (1e-16).
+BLOCK_EIG_RTOL = 1e-10
+
+#: ... or after this many block steps (each p sparse triangular solves and a QR of N × p).
+BLOCK_EIG_MAX_ITER = 60

@@ -12,8 +12,11 @@ Modules, low to high:
 - `lp` — LPs (10), (13), (14)/(15), (18)/(19), (21) of Donev et al. (2007) and their input
   validation.
 - `sdp` — the pre-stress stability SDP (Section V.B) for several self-stresses.
+- `bundle` — the same question without a floppy basis: max over self-stresses of
+  λ_min(k A Aᵀ − H(S w)) by a proximal bundle method (sparse eigensolves of H_k, its
+  master QP and bound LP through `solve`).
 
 Every solver answer is re-checked against the original sparse matrices before it can
 support a verdict.  cvxpy is imported only where a problem is solved.
-May import: errors, tolerances (never the pipeline).
+May import: errors, tolerances, rigidity (`bundle` reads a `RigidSystem`); never the pipeline.
 """

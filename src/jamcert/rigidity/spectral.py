@@ -23,6 +23,8 @@ import scipy.sparse.linalg as spla
 
 from ..tolerances import (
     AUTO_MAX_RTOL,
+    BLOCK_EIG_MAX_ITER,
+    BLOCK_EIG_RTOL,
     DENSE_EIG_MAX_N,
     MAX_SPARSE_STRESSES,
     MIN_GAP,
@@ -169,6 +171,48 @@ def smallest_eigs_shift_invert(M, k=6, shift=-1.0, tol=0.0):
     return w[order], v[:, order]
 
 
+def block_shift_invert(M, k, shift, *, rtol=BLOCK_EIG_RTOL, max_iter=BLOCK_EIG_MAX_ITER,
+                       zero_tol=None):
+    """The ``k`` eigenpairs of symmetric sparse ``M`` nearest ``shift`` by block inverse
+    (subspace) iteration with Rayleigh–Ritz, for a cluster of equal eigenvalues.
+
+    Single-vector Lanczos (ARPACK) finds a multiple eigenvalue one copy per restart: on the
+    76- and 80-fold zero eigenvalue of AᵀA (40×40 frozen and periodic lattices) it stopped
+    with "no convergence" after 3·10⁴ iterations.  A block of p = k + max(8, k/8) vectors
+    takes the whole cluster at once: each step applies (M − σI)⁻¹ (one qdldl LDLᵀ, as
+    `ldl_inverse_operator`) to the block, orthonormalises it and solves the small
+    eigenproblem; it stops when every wanted Ritz pair has ‖Mx − θx‖ ≤ rtol·‖M‖₁ or after
+    ``max_iter`` steps.  With ``zero_tol`` (a null space is wanted) it stops as soon as the
+    Ritz pairs with θ ≤ zero_tol and the next one have converged: the rest of the k are not
+    needed, and they converge slowly where the spectrum above the gap is clustered
+    (measured 34 s instead of 2 s on the periodic 20×20 lattice).  Ritz values are upper
+    bounds on the eigenvalues they approximate (Cauchy interlacing), the eigenvectors
+    orthonormal.
+    """
+    import qdldl
+
+    n = M.shape[0]
+    k = max(1, min(k, n))
+    if n <= DENSE_EIG_MAX_N or k >= n - 1:
+        w, v = np.linalg.eigh(M.toarray() if sp.issparse(M) else M)
+        return w[:k], v[:, :k]
+    p = min(n, k + max(8, k // 8))
+    K = sp.triu((M - shift * sp.identity(n, format="csc")).tocsc(), format="csc")
+    solver = qdldl.Solver(K, upper=True)
+    scale = float(abs(M).sum(axis=0).max())
+    X = np.random.default_rng(0).standard_normal((n, p))
+    for _ in range(max_iter):
+        Q, _ = np.linalg.qr(np.column_stack([solver.solve(X[:, j]) for j in range(p)]))
+        MQ = M @ Q
+        theta, W = np.linalg.eigh(0.5 * (Q.T @ MQ + MQ.T @ Q))
+        X = Q @ W
+        res = np.linalg.norm(MQ @ W[:, :k] - X[:, :k] * theta[:k], axis=0)
+        need = k if zero_tol is None else min(k, int(np.sum(theta[:k] <= zero_tol)) + 1)
+        if np.all(res[:need] <= rtol * scale):
+            break
+    return theta[:k], X[:, :k]
+
+
 def self_stresses_sparse(A, k=4, shift=-1e-8):
     """Smallest eigenpairs of AᵀA (M × M): near-zero ones are self-stresses."""
     AtA = (A.T @ A).tocsc()
@@ -235,10 +279,16 @@ def sparse_self_stresses(A, *, rank_rtol=None, k=6) -> SparseSpectrum:
     smax = sigma_max_estimate(AtA)
     AtA = AtA / smax**2
     floor = max(RANK_RTOL, np.sqrt(SPARSE_EIG_FLOOR))
+    first = True
     while True:
         k = min(k, m - 1) if m > 1 else 1
-        # a small negative shift keeps AᵀA − σI positive definite for the LDLᵀ factorisation
-        w, v = smallest_eigs_shift_invert(AtA, k=k, shift=-1e-6)
+        # a small negative shift keeps AᵀA − σI positive definite for the LDLᵀ factorisation;
+        # once k eigenvalues were all zero, the null space is a cluster: block iteration
+        if first:
+            w, v = smallest_eigs_shift_invert(AtA, k=k, shift=-1e-6)
+        else:
+            w, v = block_shift_invert(AtA, k, -1e-6, zero_tol=max(floor, rank_rtol or 0.0) ** 2)
+        first = False
         w = np.maximum(w, 0.0)
         sv = np.sqrt(w)[::-1]  # descending singular values of the computed part (σ/σ_max)
         rank_part, _ = numerical_rank(np.concatenate([[1.0], sv]), rank_rtol, floor)
