@@ -173,10 +173,9 @@ def test_sparse_route_agrees_with_dense(certificates, name, monkeypatch):
     if ref.verdict == "inconclusive":
         return
     if ref.order == 2 and ref.n_stresses > 1:
-        # the sparse route runs no SDP (nor its dual's flex search): it may only fail to
-        # decide, never contradict
-        assert cert.verdict in (ref.verdict, "inconclusive"), cert.reason
-        return
+        # the sparse route runs the bundle method instead of the SDP (and its flex search on
+        # the directions it could not lift): the same verdict
+        assert "bundle" in cert.checks, cert.reason
     assert (cert.verdict, cert.order) == (ref.verdict, ref.order), cert.reason
     assert cert.n_stresses == ref.n_stresses
 
