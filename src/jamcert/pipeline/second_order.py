@@ -232,28 +232,43 @@ def hk_test(backbone: Backbone, system, nulls: NullSpaceResult, f, *, solver, cl
     Its LDLᵀ inertia and the eigenvalues nearest −HK_SHIFT_RTOL·max|H|: H_k ≻ 0 ⇒
     ``jammed``.  H_k not positive definite proves nothing at finite k unless its
     eigenvector, projected on null(Aᵀ), is a floppy mode that yields a checked witness.
+    With several self-stresses (and their basis S) the LP (13) stress is tested by the
+    inertia of H_k − DECISION_BAND·tol·I alone, and when it does not do,
+    `prestress_bundle` searches every self-stress.
     """
     A = system.A
+    several = nulls.n_stresses > 1 and nulls.S is not None
     with clock("second_order"):
         H = system.stress_matrix(f)
         AAt = system.gram()
         hmax = float(abs(H).max()) if H.nnz else 1.0
         k_eig = PAPER_K * hmax / float(abs(AAt).max())
         Hk = (k_eig * AAt - H).tocsc()
-        neg = ldl_inertia(Hk, 0.0)
-        w, X = smallest_eigs_shift_invert(Hk, k=min(4, Hk.shape[0] - 1), shift=-HK_SHIFT_RTOL * hmax)
+        tol = HV_EIG_RTOL * hmax
+        if several:
+            # only "is the LP (13) stress enough?": λ_min > DECISION_BAND·tol by inertia alone.
+            # The eigensolve near 0 is skipped: on the periodic 60×60 lattice ARPACK ran for
+            # minutes on the cluster of floppy eigenvalues there, and the bundle does its own
+            neg = ldl_inertia(Hk, DECISION_BAND * tol)
+        else:
+            neg = ldl_inertia(Hk, 0.0)
+            w, X = smallest_eigs_shift_invert(Hk, k=min(4, Hk.shape[0] - 1), shift=-HK_SHIFT_RTOL * hmax)
+    if several:
+        checks = {"H_k": {"k": k_eig, "n_negative_ldl_margin": neg, "zero_tol": tol}}
+        if neg == 0:
+            return Outcome("jammed", 2, "numerical", f"H_k = k A A^T - H(f) is positive definite "
+                           f"(k = {k_eig:.3g}; LDL^T inertia of H_k - {DECISION_BAND:g} tol I: 0 "
+                           "negative)", f=f, checks=checks)
+        # the LP (13) stress does not do: maximise λ_min(H_k) over every self-stress
+        return preceded_by(checks, prestress_bundle(backbone, system, nulls, f, solver=solver,
+                                                    clock=clock))
     lmin = float(w[0])
-    tol = HV_EIG_RTOL * hmax
     record = {"k": k_eig, "n_negative_ldl": neg, "smallest_eigs": w.tolist(), "zero_tol": tol}
     checks = {"H_k": record}
     if neg == 0 and sign_class(lmin, tol) == "positive":
         return Outcome("jammed", 2, "numerical", f"H_k = k A A^T - H(f) is positive definite "
                        f"(k = {k_eig:.3g}, lambda_min = {lmin:.3g}; LDL^T inertia 0 negative)", f=f,
                        checks=checks)
-    if nulls.n_stresses > 1 and nulls.S is not None:
-        # the LP (13) stress does not do: maximise λ_min(H_k) over every self-stress
-        return preceded_by(checks, prestress_bundle(backbone, system, nulls, f, solver=solver,
-                                                    clock=clock))
     why = "it is zero within tolerance"
     if lmin < -tol:
         # an eigenvector of H_k is floppy only up to O(‖H‖/kσ²): project it on null(Aᵀ)
