@@ -158,7 +158,10 @@ def _force_bundle(monkeypatch, sparse=False):
 @pytest.mark.parametrize("nx, periodic", [(6, False), (10, False), (4, True), (6, True)])
 def test_certify_verdicts_agree_with_the_sdp_route(monkeypatch, nx, periodic, sparse):
     p = periodic_rectangular_lattice(nx, nx) if periodic else rectangular_lattice(nx, nx, 2.0)
+    monkeypatch.setattr(first_order, "PRESTRESS_SDP_MAX_FLOPPY", 10**9)
+    monkeypatch.setattr(second_order, "PRESTRESS_SDP_MAX_FLOPPY", 10**9)
     ref = _quiet(certify, p)
+    assert "sdp" in ref.checks and "bundle" not in ref.checks
     _force_bundle(monkeypatch, sparse)
     cert = _quiet(certify, p)
     assert "bundle" in cert.checks and "sdp" not in cert.checks
@@ -209,9 +212,9 @@ def test_a_forged_bundle_answer_is_not_jammed(monkeypatch, forgery):
     assert "bundle method" in cert.reason
 
 
-@pytest.mark.slow
 def test_rotated_40x40_frozen_lattice_is_jammed_at_second_order():
-    # issue 14: the rotated copy did not finish in 25 minutes on the dense SDP
+    # issue 14: the rotated copy did not finish in 25 minutes on the dense SDP; now 7 s
+    # (one BLAS thread) to 20 s (threaded BLAS on 2 loaded cores)
     p = rectangular_lattice(40, 40, 2.0)
     th = 0.37
     R = np.array([[np.cos(th), -np.sin(th)], [np.sin(th), np.cos(th)]])

@@ -21,6 +21,16 @@ from jamcert.scenes import periodic_rectangular_lattice, rectangular_lattice
 ZETA_ROUNDOFF = 1e-13
 
 
+@pytest.fixture(autouse=True)
+def _sdp_route(monkeypatch):
+    """These tests are about the SDP's dual: keep the dense SDP route at every size (beyond
+    PRESTRESS_SDP_MAX_FLOPPY the pipeline uses the bundle method, tests/test_bundle.py)."""
+    from jamcert.pipeline import first_order, second_order
+
+    monkeypatch.setattr(first_order, "PRESTRESS_SDP_MAX_FLOPPY", 10**9)
+    monkeypatch.setattr(second_order, "PRESTRESS_SDP_MAX_FLOPPY", 10**9)
+
+
 def _certify(p):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # solver accuracy notes: the certificate re-checks them

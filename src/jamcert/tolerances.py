@@ -625,10 +625,13 @@ BUNDLE_ROW_RTOL = 1e-7
 BUNDLE_F_MIN = 1e-4
 
 #: With several self-stresses, the pre-stress SDP on the dense floppy basis is used up to
-#: this many floppy modes; beyond, the bundle method on H_k (`opt.bundle`), which needs no
-#: dense basis (and the sparse route then skips the dense SVD).  Measured in one run on 2
-#: shared cores (benchmarks/bench_prestress.py, docs/scale.md "Several self-stresses").
-PRESTRESS_SDP_MAX_FLOPPY = 100
+#: this many floppy modes (its direct Clarabel regime, SDP_DIRECT_MAX_N, where it costs
+#: ≤ 0.2 s and gives t* exactly); beyond, the bundle method on H_k (`opt.bundle`), which
+#: needs no dense basis (and the sparse route then skips the dense SVD).  Measured in one
+#: run (benchmarks/bench_prestress.py, docs/scale.md "Several self-stresses"): the bundle
+#: was faster from 46 floppy modes on — SDP/bundle 1.28/0.03 s (periodic 6×6, n = 46),
+#: 0.20/0.09 s (10×10, 64), 1.85/0.21 s (14×14, 144), 16/0.25 s (20×20, 324).
+PRESTRESS_SDP_MAX_FLOPPY = 40
 
 #: Block inverse iteration (`rigidity.spectral.block_shift_invert`, the sparse null space
 #: of AᵀA once it has more than a handful of zero eigenvalues) stops when every wanted Ritz
