@@ -223,3 +223,18 @@ def test_rotated_40x40_frozen_lattice_is_jammed_at_second_order():
     assert (cert.verdict, cert.order) == ("jammed", 2), cert.reason
     assert cert.checks["null_spaces"]["route"].startswith("sparse")
     assert cert.checks["bundle"]["lambda_min"] > 0
+
+
+def test_every_bundle_candidate_failing_is_inconclusive_with_numbers(monkeypatch):
+    # a flexible lattice whose motions all fail the check: no false "not_jammed", and the
+    # reason names the bundle's numbers and the tries
+    _force_bundle(monkeypatch, sparse=True)
+    monkeypatch.setattr(second_order, "find_witness",
+                        lambda *a, **k: (None, {"ok": False, "message": "forced failure"}))
+    cert = _quiet(certify, periodic_rectangular_lattice(6, 6))
+    assert (cert.verdict, cert.order) == ("inconclusive", 2), cert.reason
+    assert "bundle method" in cert.reason and "candidate flexes" in cert.reason
+    tries = cert.checks["flex_search"]["tries"]
+    assert 1 <= len(tries) <= cert.checks["flex_search"]["n_candidates"]
+    assert all({"kind", "screen", "lp18_epsilon"} <= set(t) for t in tries)
+    assert cert.checks["bundle"]["upper_bound"] < 0

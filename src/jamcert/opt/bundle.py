@@ -38,6 +38,7 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from ..rigidity.spectral import block_shift_invert
 from ..tolerances import (
     BUNDLE_DESCENT_FRACTION,
     BUNDLE_EIG_RTOL,
@@ -159,9 +160,16 @@ def _evaluate(system, S, k, w, n_eigs, guess=None):
         if below or sigma <= bound:
             break
         sigma = max(bound, sigma - 4.0 * (guess - sigma))
+    if solver is None:  # no usable factorisation even at the Gershgorin shift
+        return block_shift_invert(Hk, r, sigma)
     op = spla.LinearOperator((n, n), matvec=solver.solve, dtype=float)
-    lam, U = spla.eigsh(Hk, k=r, sigma=sigma, which="LM", OPinv=op, ncv=min(n - 1, BUNDLE_NCV_FACTOR * r),
-                        tol=BUNDLE_EIG_RTOL, v0=np.random.default_rng(0).standard_normal(n))
+    try:
+        lam, U = spla.eigsh(Hk, k=r, sigma=sigma, which="LM", OPinv=op,
+                            ncv=min(n - 1, BUNDLE_NCV_FACTOR * r), tol=BUNDLE_EIG_RTOL,
+                            v0=np.random.default_rng(0).standard_normal(n))
+    except spla.ArpackNoConvergence:
+        # a cluster ARPACK cannot resolve: the block iteration takes it whole
+        return block_shift_invert(Hk, r, sigma)
     order = np.argsort(lam)
     return lam[order], U[:, order]
 
@@ -171,7 +179,10 @@ def _ldl_below(M, sigma):
     import qdldl
 
     K = sp.triu((M - sigma * sp.identity(M.shape[0], format="csc")).tocsc(), format="csc")
-    solver = qdldl.Solver(K, upper=True)
+    try:
+        solver = qdldl.Solver(K, upper=True)
+    except Exception:  # qdldl raises on a zero pivot: σ is no usable shift
+        return None, False
     d = solver.factors()[1]
     return solver, bool(np.all(np.isfinite(d)) and np.all(d > 0))
 

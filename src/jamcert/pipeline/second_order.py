@@ -327,8 +327,9 @@ def prestress_bundle(backbone: Backbone, system, nulls: NullSpaceResult, f_lp, *
                        f"H_k = k A A^T - H(f) positive definite (k = {res.k:.3g}, lambda_min = "
                        f"{res.lam:.3g}; re-checked: |Af|, f > 0, LDL^T inertia of H_k - margin I)",
                        f=f, checks=checks)
-    found = flex_search(backbone, system, bundle_candidates(system, res), [f, f_lp], -res.lam,
-                        solver=solver, clock=clock)
+    with clock("flex_candidates"):
+        candidates = bundle_candidates(system, res)
+    found = flex_search(backbone, system, candidates, [f, f_lp], -res.lam, solver=solver, clock=clock)
     if found.verdict == "not_jammed":
         return preceded_by(checks, found)
     bound = "" if res.upper is None else f" (cutting-plane upper bound {res.upper:.3g})"
