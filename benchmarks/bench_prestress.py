@@ -75,9 +75,10 @@ def main(argv=None):
     print(f"{'scene':22s} {'N_f':>6s} {'n_ss':>5s} {'n_fl':>6s} {'route':14s} {'iter':>5s} "
           f"{'stage s':>8s} {'total s':>8s} {'lam/t':>9s} {'verdict':>11s} {'o':>2s} "
           f"{'chol ms':>8s} {'tot/chol':>9s} {'stg/chol':>9s}")
+    both = ("sdp", "bundle")
     rows = [("frozen 10x10", rectangular_lattice(10, 10, 2.0), ("sdp", "bundle")),
             ("frozen 14x14", rectangular_lattice(14, 14, 2.0), ("sdp", "bundle")),
-            ("frozen 20x20", rectangular_lattice(20, 20, 2.0), ("bundle",) if args.quick else ("sdp", "bundle")),
+            ("frozen 20x20", rectangular_lattice(20, 20, 2.0), ("bundle",) if args.quick else both),
             ("frozen 40x40", rectangular_lattice(40, 40, 2.0), ("default",)),
             ("frozen 40x40 rotated", rotated(rectangular_lattice(40, 40, 2.0), 0.37), ("default",)),
             ("periodic 6x6", rectangular_lattice(6, 6, 1.5, periodic=True), ("sdp", "bundle")),

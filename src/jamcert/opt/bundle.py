@@ -47,12 +47,12 @@ from ..tolerances import (
     BUNDLE_MAX_ITER,
     BUNDLE_N_EIGS,
     BUNDLE_NCV_FACTOR,
-    BUNDLE_SHIFT_GAP,
     BUNDLE_ROW_RTOL,
+    BUNDLE_SHIFT_GAP,
     BUNDLE_SHIFT_MARGIN,
+    BUNDLE_STEP_FRACTION,
     BUNDLE_STRESS_ROWS,
     DENSE_EIG_MAX_N,
-    BUNDLE_STEP_FRACTION,
 )
 from .solve import solve_box_lp, solve_qp
 
@@ -298,7 +298,8 @@ def _master(a, B, N, SN, slack, w_hat, rho, rows):
         qp = solve_qp(P, q, sp.csc_matrix(G), h)
         if qp.x is None:
             return qp, rows
-        viol = np.flatnonzero(SN @ qp.x[:-1] + slack < -BUNDLE_ROW_RTOL * max(float(np.abs(slack).max()), 1.0))
+        atol = BUNDLE_ROW_RTOL * max(float(np.abs(slack).max()), 1.0)
+        viol = np.flatnonzero(SN @ qp.x[:-1] + slack < -atol)
         viol = np.setdiff1d(viol, rows)
         if viol.size == 0:
             return qp, rows
@@ -324,7 +325,8 @@ def cutting_plane_bound(S, a, B):
     c = S.sum(axis=0)
     smin = float(np.linalg.svd(S, compute_uv=False)[-1])
     wmax = 1.01 * m / max(smin, 1e-300)
-    tmax = 1.01 * (float(np.abs(a).max()) + float(np.linalg.norm(B, axis=1).max()) * wmax * np.sqrt(n_ss)) + 1.0
+    slope = float(np.linalg.norm(B, axis=1).max())
+    tmax = 1.01 * (float(np.abs(a).max()) + slope * wmax * np.sqrt(n_ss)) + 1.0
     nc = a.size
     G = np.zeros((nc + m + 2, n_ss + 1))
     G[:nc, :n_ss], G[:nc, n_ss] = -B, -1.0

@@ -20,18 +20,18 @@ from ..rigidity.spectral import (
     smallest_eigs_shift_invert,
 )
 from ..tolerances import (
+    BUNDLE_F_MIN,
     DECISION_BAND,
     HK_FLOPPY_RTOL,
     HK_SHIFT_RTOL,
-    BUNDLE_F_MIN,
     HV_EIG_RTOL,
     LP13_BASIS_MAX,
     PAPER_K,
     PRESTRESS_SDP_MAX_FLOPPY,
     RANK_RTOL,
-    STRESS_RESIDUAL_FACTOR,
     SDP_FLEX_MAX_TRIES,
     SDP_STRESS_RESIDUAL_RTOL,
+    STRESS_RESIDUAL_FACTOR,
     STRESS_SIGN_RTOL,
 )
 from .margins import BELOW, side, sign_class
@@ -161,8 +161,8 @@ def sdp_flex(backbone: Backbone, system, nulls: NullSpaceResult, G, res, f_lp, *
 
     S, V = nulls.S, nulls.V
     m = S.shape[0]
+    # the SDP's stress first when it gave one: its H_V is the best found
     stresses = [np.asarray(f, dtype=float) for f in (res.f, f_lp) if f is not None]
-    f_ref = stresses[0]  # the SDP's stress when it gave one: its H_V is the best found
     extra, hv, tops = [], [], []
     for f in stresses:
         Hf = system.stress_matrix(f)
@@ -172,51 +172,21 @@ def sdp_flex(backbone: Backbone, system, nulls: NullSpaceResult, G, res, f_lp, *
         extra.append(X[:, -2:][:, w[-2:] > eig_tol(Hf)][:, ::-1])
     lmax = tops[0]
     X, kinds = sdp.flex_directions(res.dual, np.hstack(extra))
-    record = {"n_candidates": len(kinds), "dual_rank": kinds.count("dual_eigvec"), "tries": []}
-    checks = {"sdp_flex": record}
+    record = {"n_candidates": len(kinds), "dual_rank": kinds.count("dual_eigvec")}
     if not kinds:
-        return inconclusive(2, "no candidate flex direction (no dual, no positive curvature)", checks)
+        return inconclusive(2, "no candidate flex direction (no dual, no positive curvature)",
+                            {"sdp_flex": {**record, "tries": []}})
     if res.dual is not None:
         with clock("lp18"):
             dual = lp.second_order_flex(system.A, np.einsum("kab,ab->k", sdp_contact_forms(system, V),
                                                             res.dual), solver=solver)
         record["dual_epsilon"] = dual.epsilon
-    g = sdp.stress_curvatures(G, X)  # (n_ss, K): curvature of each candidate per basis stress
-    screen = [np.linalg.lstsq(S, f * (m / f.sum()), rcond=None)[0] for f in stresses]
-    zero = eig_tol(system.stress_matrix(f_ref))
-    tried = np.zeros(len(kinds), dtype=bool)
-    best, best_eps = None, -np.inf
-    for _ in range(SDP_FLEX_MAX_TRIES):
-        score = np.min(np.stack(screen) @ g, axis=0) / m
-        score[tried] = -np.inf
-        j = int(np.argmax(score))
-        if not score[j] > -zero:
-            break  # every candidate left is blocked by a known self-stress
-        tried[j] = True
-        qdot = V @ X[:, j]
-        curv = float(X[:, j] @ hv[0] @ X[:, j])
-        with clock("lp18"):
-            flex = lp.second_order_flex(system.A, system.quadratic_forms(qdot), solver=solver)
-        found = second_order_witness(backbone, system, f_ref, qdot, lmax, solver=solver, clock=clock,
-                                     flex=flex)
-        record["tries"].append({"kind": kinds[j], "index": j, "hv_curvature": curv,
-                                "screen": float(score[j]), "lp18_epsilon": flex.epsilon,
-                                "lp18_status": flex.status})
-        if found.verdict == "not_jammed":
-            return Outcome("not_jammed", 2, "witness", f"no self-stress blocks every floppy mode "
-                           f"(SDP t = {res.t:.3g}); a {kinds[j].replace('_', ' ')} of the search "
-                           f"(try {len(record['tries'])}) is a second-order flex (LP 18, epsilon = "
-                           f"{flex.epsilon:.3g}) checked by moving the particles", f=found.f,
-                           motion=found.motion, max_eig=lmax, checks={**checks, **found.checks})
-        eps = -np.inf if flex.epsilon is None else flex.epsilon
-        if best is None or eps > best_eps:
-            best, best_eps = found, eps
-        if flex.f is not None and flex.f.sum() > 0:
-            screen.append(np.linalg.lstsq(S, flex.f * (m / flex.f.sum()), rcond=None)[0])
-    n = len(record["tries"])
-    why = (f"none of {n} candidate flexes tried (of {len(kinds)}) passed: {best.reason}" if best is not None
-           else f"every one of the {len(kinds)} candidate flexes is blocked by a known self-stress")
-    return inconclusive(2, why, {**checks, **({} if best is None else best.checks)})
+    # the stresses of the screen in the basis S (f = S w: their curvatures are those of H_V)
+    screen = [S @ np.linalg.lstsq(S, f * (m / f.sum()), rcond=None)[0] for f in stresses]
+    return flex_search(backbone, system, (V @ X, kinds), screen, lmax, solver=solver, clock=clock,
+                       key="sdp_flex", record=record, curvature=np.einsum("aj,ab,bj->j", X, hv[0], X),
+                       found=f"no self-stress blocks every floppy mode (SDP t = {res.t:.3g})",
+                       max_eig=lmax)
 
 
 def sdp_contact_forms(system, V) -> np.ndarray:
@@ -401,26 +371,38 @@ def bundle_candidates(system, res):
     return (np.column_stack(cols) if cols else np.zeros((A.shape[0], 0))), keep
 
 
-def flex_search(backbone: Backbone, system, candidates, stresses, lmax, *, solver, clock) -> Outcome:
+def flex_search(backbone: Backbone, system, candidates, stresses, lmax, *, solver, clock,
+                key="flex_search", record=None, curvature=None,
+                found="no self-stress found blocks every floppy mode", max_eig=None) -> Outcome:
     """LP (18) and the motion check on candidate floppy directions, best screened first.
 
     ``candidates`` = (Qdot (N_f, K), kinds).  Each q̇ is screened by its least curvature
     over the known stresses, min_f q̇ᵀH(f)q̇ / M (f ≥ 0 of mean 1: a q̇ some known stress
     blocks cannot be a strict second-order flex); the best one gets LP (18) and
     `second_order_witness`, and LP (18)'s dual stress joins the screen.  At most
-    SDP_FLEX_MAX_TRIES tries.  The search of `sdp_flex` without a floppy basis.
+    SDP_FLEX_MAX_TRIES tries.  Used by `prestress_bundle` and, with Q̇ = V x, by `sdp_flex`.
+
+    Parameters
+    ----------
+    key : str
+        The ``checks`` entry of the search; ``record`` its first fields.
+    curvature : (K,) float array, optional
+        q̇ᵀH(f)q̇ of each candidate for the reference stress, recorded per try as
+        ``hv_curvature``.
+    found : str
+        What the reason of a ``not_jammed`` outcome starts with; ``max_eig`` its max eig H_V.
 
     Returns
     -------
     Outcome
-        ``not_jammed`` (order 2, witness) or ``inconclusive`` with ``checks["flex_search"]``.
+        ``not_jammed`` (order 2, witness) or ``inconclusive`` with ``checks[key]``.
     """
     from ..opt import lp
 
     Qdot, kinds = candidates
     m = system.A.shape[1]
-    record = {"n_candidates": len(kinds), "tries": []}
-    checks = {"flex_search": record}
+    record = {"n_candidates": len(kinds), **(record or {}), "tries": []}
+    checks = {key: record}
     if not kinds:
         return inconclusive(2, "no candidate direction is a floppy mode", checks)
     forms = np.stack([system.quadratic_forms(Qdot[:, j]) for j in range(Qdot.shape[1])])  # (K, M)
@@ -437,19 +419,21 @@ def flex_search(backbone: Backbone, system, candidates, stresses, lmax, *, solve
         tried[j] = True
         with clock("lp18"):
             flex = lp.second_order_flex(system.A, forms[j], solver=solver)
-        found = second_order_witness(backbone, system, screen[0], Qdot[:, j], lmax, solver=solver,
+        moved = second_order_witness(backbone, system, screen[0], Qdot[:, j], lmax, solver=solver,
                                      clock=clock, flex=flex)
-        record["tries"].append({"kind": kinds[j], "index": j, "screen": float(score[j]),
-                                "lp18_epsilon": flex.epsilon, "lp18_status": flex.status})
-        if found.verdict == "not_jammed":
-            return Outcome("not_jammed", 2, "witness", f"no self-stress found blocks every floppy mode; "
-                           f"a {kinds[j].replace('_', ' ')} of the search (try {len(record['tries'])}) "
-                           f"is a second-order flex (LP 18, epsilon = {flex.epsilon:.3g}) checked by "
-                           "moving the particles", f=found.f, motion=found.motion,
-                           checks={**checks, **found.checks})
+        entry = {"kind": kinds[j], "index": j, "screen": float(score[j]),
+                 "lp18_epsilon": flex.epsilon, "lp18_status": flex.status}
+        if curvature is not None:
+            entry["hv_curvature"] = float(curvature[j])
+        record["tries"].append(entry)
+        if moved.verdict == "not_jammed":
+            return Outcome("not_jammed", 2, "witness", f"{found}; a {kinds[j].replace('_', ' ')} of the "
+                           f"search (try {len(record['tries'])}) is a second-order flex (LP 18, epsilon = "
+                           f"{flex.epsilon:.3g}) checked by moving the particles", f=moved.f,
+                           motion=moved.motion, max_eig=max_eig, checks={**checks, **moved.checks})
         eps = -np.inf if flex.epsilon is None else flex.epsilon
         if best is None or eps > best_eps:
-            best, best_eps = found, eps
+            best, best_eps = moved, eps
         if flex.f is not None and flex.f.sum() > 0:
             screen.append(flex.f * (m / flex.f.sum()))
     n = len(record["tries"])
