@@ -203,8 +203,7 @@ SCENES_LP = ["fig5", "ellipse_among_four", "ellipsoid_among_six", "sphere_among_
 def test_lp_route_snaps_shrunk_scenes_back(name):
     """Each kind of shape, frozen and periodic, without a contact list: shrunk by 1e-5 and
     displaced by 1e-6, the snap returns to the scene (its own construction) and the
-    verdict is the scene's.  The frozen rectangular lattice (several self-stresses) is
-    snapped by the Newton fallback on the proposal."""
+    verdict is the scene's."""
     ref = scene(name)
     mob = ~ref.frozen
     semi = ref.semiaxes.copy()
@@ -213,7 +212,9 @@ def test_lp_route_snaps_shrunk_scenes_back(name):
     cen[mob] += 1e-6
     res = snap_to_contact(ref.replace(semiaxes=semi, centers=cen, contacts=None))
     assert res.proposal["proposed"] == len(ref.contacts)
-    assert res.method == ("newton" if name == "rectangular_lattice" else "lp")
+    # the frozen rectangular lattice (several self-stresses) ends in the degenerate polish
+    # of the chain or in the Newton fallback on the proposal: either must return the scene
+    assert res.method == "lp" or (name == "rectangular_lattice" and res.method == "newton")
     assert res.scale * (1 - 1e-5) == pytest.approx(1.0, abs=1e-12)
     shift = 0.0
     if ref.periodic and not ref.frozen.any():  # a rigid translation is the same packing

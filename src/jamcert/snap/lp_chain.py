@@ -32,6 +32,7 @@ tolerances, packing, geometry, rigidity, opt, and :mod:`jamcert.snap.newton`,
 
 from __future__ import annotations
 
+from functools import partial
 from typing import NamedTuple
 
 import numpy as np
@@ -44,7 +45,6 @@ from ..geometry.contacts import (
     near_contact_cluster,
     pair_key,
     pair_keys,
-    remove_rattlers,
 )
 from ..opt.solve import solve_box_lp
 from ..packing import Packing, dof_model, local_width
@@ -218,30 +218,51 @@ def _lp_step(current, dof, unit, grow, net, ell, penalised=True):
     return (res.x[:n] - res.x[n:2 * n], float(res.x[2 * n]), res.y), res
 
 
-def _without_rattlers(packing: Packing, contacts):
-    """``contacts`` without those of rattlers (fewer than d + 1 loaded contacts, recursively,
-    as `jamcert.certify` removes them): a particle held by one or two forces has a
-    mechanism they do not block, which leaves the polish's KKT system singular (measured:
-    the end point of the packing-generation chain)."""
-    if not contacts:
-        return contacts
-    ci = np.array([c[0] for c in contacts])
-    cj = np.array([c[1] for c in contacts])
-    _, keep = remove_rattlers(packing.n, packing.dim, ci, cj, packing.frozen)
-    return [c for c, k in zip(contacts, keep, strict=True) if k]
+def _active(multipliers):
+    """The pairs whose multiplier exceeds ``LP_ACTIVE`` × the largest, in standard order."""
+    top = max(max(multipliers.values(), default=0.0), 1e-300)
+    return sorted(k for k, v in multipliers.items() if v > LP_ACTIVE * top)
 
 
-def _polish(current, contacts, fa, grow, tol, max_iter, amin) -> NewtonRounds:
-    """Newton polish from the LP's multipliers, else from the least-squares stress.
+def _plain_multipliers(current, dof, unit, grow, allnet, keep, ell):
+    """Pair → multiplier of the plain LP (no move penalty) at ``current``: a vertex's,
+    a self-stress exactly; ℓ at least ``LP_DONE_DT`` (below the gaps every row is slack
+    and the multipliers vanish).  Its move is not taken."""
+    keys = net_keys(allnet)
+    sel = np.flatnonzero((allnet.zeta < LP_NEAR_RADII * ell)
+                         | np.array([k in keep for k in keys], dtype=bool))
+    plain, _ = _lp_step(current, dof, unit, grow, allnet.select(sel), max(ell, LP_DONE_DT),
+                        penalised=False)
+    return {} if plain is None else dict(zip([keys[k] for k in sel], plain[2], strict=True))
 
-    The move penalty leaves the LP's multipliers a self-stress only to ‖A y‖ ~ the
-    penalty, and Newton from them can meet a singular system where the polish from the
-    least-squares stress of the active pairs (`jamcert.snap.newton.initial_stress`) ends
-    in zero steps (measured: the end point of the packing-generation chain)."""
+
+def _polish(current, multipliers, plain, grow, tol, max_iter, amin):
+    """Newton polish at the end of the chain; (NewtonRounds, contacts).
+
+    Three starts, in order: the active pairs and multipliers of the penalised LP (a
+    self-stress up to ‖A y‖ ~ the penalty; several self-stresses mixed, which the
+    shrunk `ellipsoid_among_six` needs); those of the plain LP (``plain()``: a vertex,
+    exact); those with the least-squares stress, a singular optimality system then being
+    a degenerate optimum (``degenerate_ok``: the LP found no first-order gain at a trust
+    radius far above the gaps).  Measured: at the end of the packing-generation chain
+    the first two met a singular system.
+    """
+    contacts = _active(multipliers)
     try:
-        return newton_rounds(current, contacts, fa, grow, tol, max_iter, amin)
+        return newton_rounds(current, contacts, np.array([multipliers[k] for k in contacts]),
+                             grow, tol, max_iter, amin), contacts
     except SnapError:
-        return newton_rounds(current, contacts, None, grow, tol, max_iter, amin)
+        pass
+    exact = plain()
+    if exact:
+        contacts = _active(exact)
+        try:
+            return newton_rounds(current, contacts, np.array([exact[k] for k in contacts]),
+                                 grow, tol, max_iter, amin), contacts
+        except SnapError:
+            pass
+    return newton_rounds(current, contacts, None, grow, tol, max_iter, amin,
+                         degenerate_ok=True), contacts
 
 
 def lp_chain(packing: Packing, proposed, grow, tol: float, max_iter: int, amin: float,
@@ -321,7 +342,6 @@ def lp_chain(packing: Packing, proposed, grow, tol: float, max_iter: int, amin: 
         # a step that only removes overlaps (δt ≤ 0) is accepted once restored; a growing
         # one must keep most of its predicted gain (the nonlinearity is O(ℓ²))
         accept = back.packing is not None and (dt <= 0 or actual >= LP_ACCEPT_RATIO * dt)
-        active = frozenset(k for k, a in zip(keys, act, strict=True) if a)
         history.append((dt, actual, step, lmove, ell, int(act.sum()), bool(accept), res.wall_time))
         if accept:
             current, allnet = back.packing, back.net
@@ -349,25 +369,11 @@ def lp_chain(packing: Packing, proposed, grow, tol: float, max_iter: int, amin: 
         floor = ell <= LP_DONE_DT
         small = abs(dt) <= LP_DONE_DT and (abs(dt) <= LP_DONE_SLOPE * ell or floor)
         if small and (was_small or floor) and it >= retry_at:
-            # the multipliers of the penalised LP are a self-stress only to ‖A y‖ ~ the
-            # penalty, and its active set can hold a mechanism that leaves Newton's system
-            # singular (measured: the end of the packing-generation chain); the plain LP
-            # at the point reached gives a vertex's exact ones (the move is not taken)
-            sel = np.flatnonzero((allnet.zeta < LP_NEAR_RADII * ell) | np.array(
-                [k in keep for k in net_keys(allnet)], dtype=bool))
-            pnet = allnet.select(sel)
-            # (at ℓ below the gaps every row is slack and the multipliers vanish)
-            plain, _ = _lp_step(current, dof, unit, grow, pnet, max(ell, LP_DONE_DT),
-                                penalised=False)
-            if plain is not None:
-                keys, y = [net_keys(allnet)[k] for k in sel], plain[2]
-                act = y > LP_ACTIVE * max(float(y.max(initial=0.0)), 1e-300)
-                active = frozenset(k for k, a in zip(keys, act, strict=True) if a)
-            contacts = _without_rattlers(packing, sorted(active))
-            amap = dict(zip(keys, y, strict=True))
-            fa = np.array([amap[k] for k in contacts])
             try:
-                out = _polish(current, contacts, fa, grow, tol, max_iter, amin)
+                out, contacts = _polish(current, dict(zip(keys, y, strict=True)),
+                                        partial(_plain_multipliers, current, dof, unit, grow,
+                                                allnet, keep, ell),
+                                        grow, tol, max_iter, amin)
             except SnapError as exc:  # not yet close enough: go on
                 polish_error = str(exc)
                 retry_at = it + LP_REPOLISH_LPS

@@ -203,8 +203,8 @@ def _gauss_newton_step(A, c, zeta):
     return x[:n], x[n]
 
 
-def _solve_network(packing, contact_list, f0, grow, tol, max_iter, amin):
-    """Newton iterations for one contact set.
+def _solve_network(packing, contact_list, f0, grow, tol, max_iter, amin, degenerate_ok=False):
+    """Newton iterations for one contact set (``degenerate_ok``: :func:`newton_rounds`).
 
     Returns
     -------
@@ -261,11 +261,17 @@ def _solve_network(packing, contact_list, f0, grow, tol, max_iter, amin):
             mark = len(history) - 1
         if it == max_iter:
             break
+        if not polish:
+            try:
+                dQ, dt, df = _kkt_step(system.stress_matrix(f).tocsc(), A, c, f, net.zeta)
+            except SnapError:
+                if not (degenerate_ok and zmax <= POLISH_ZETA):
+                    raise
+                polish = True  # a degenerate optimum (see the stall above): close the gaps
+                mark = len(history) - 1
         if polish:
             dQ, dt = _gauss_newton_step(A, c, net.zeta)
             df = 0.0
-        else:
-            dQ, dt, df = _kkt_step(system.stress_matrix(f).tocsc(), A, c, f, net.zeta)
         local = dof.expand(dQ)
         big = max(np.abs(local[:, :d]).max() / amin, np.abs(local[:, d:]).max(), abs(dt))
         if not np.isfinite(big):
@@ -289,7 +295,7 @@ def _solve_network(packing, contact_list, f0, grow, tol, max_iter, amin):
 
 
 def newton_rounds(packing: Packing, contact_list, f0, grow, tol: float, max_iter: int,
-                  amin: float) -> NewtonRounds:
+                  amin: float, degenerate_ok: bool = False) -> NewtonRounds:
     """Newton on the optimality conditions (module docstring) inside the active-set loop:
     drop contacts with a negative multiplier, add overlapping pairs, at most
     ``SNAP_MAX_ROUNDS`` rounds.
@@ -312,6 +318,11 @@ def newton_rounds(packing: Packing, contact_list, f0, grow, tol: float, max_iter
         Newton iterations per round.
     amin : float
         Length unit of the step-size limit (the smallest semiaxis).
+    degenerate_ok : bool
+        A singular optimality system within ``POLISH_ZETA`` of touching is a degenerate
+        optimum: close the gaps by Gauss–Newton (as after a stall) instead of raising.
+        Only for a start already known to be a first-order jamming point (the end of
+        the LP chain, whose LP gains nothing at a trust radius ≫ the gaps).
 
     Returns
     -------
@@ -330,7 +341,8 @@ def newton_rounds(packing: Packing, contact_list, f0, grow, tol: float, max_iter
     total = np.zeros((packing.n, local_width(packing.dim)))
     log_scale = 0.0
     for _round in range(SNAP_MAX_ROUNDS):
-        solved = _solve_network(current, contact_list, f0, grow, tol, max_iter, amin)
+        solved = _solve_network(current, contact_list, f0, grow, tol, max_iter, amin,
+                                degenerate_ok)
         current, f = solved.packing, solved.forces
         steps += solved.steps
         total += solved.displacement
