@@ -30,7 +30,7 @@ from ..errors import InvalidPackingError, SnapError
 from ..geometry.contacts import contact_network, pair_key, pair_keys
 from ..packing import Packing, dof_model
 from ..rigidity.assembly import assemble
-from ..tolerances import SNAP_TOL
+from ..tolerances import DEFAULT_CONTACT_TOL, SNAP_TOL
 from . import lp_chain as snap_lp
 from . import sqp as snap_sqp
 from .newton import initial_stress, move_and_grow, newton_rounds, relative_residual, size_derivative
@@ -69,12 +69,14 @@ class SnapResult:
     max_rotation : float
         Largest rotation angle (radians).
     zeta_before, zeta_after : float
-        Largest |ζ| over the contacts before and after.
+        Largest |ζ| over the contacts before and after (after: the solved contacts; the
+        pairs that joined them at the certifier's default tolerance are not counted).
     residual : float
         ‖A f‖ / ‖|A| |f|‖ after snapping.
     min_force : float
         Smallest multiplier of the solved contacts (mean 1); pairs found touching after
-        the solve join the contacts with a multiplier 0 (and count in ``added``).
+        the solve (|ζ| ≤ the certifier's default ``contact_tol``) join the contacts with a
+        multiplier 0 (and count in ``added``).
     min_other_zeta : float or None
         Smallest ζ among the nearest non-contact pairs after snapping.
     iterations : int
@@ -306,16 +308,18 @@ def _result(packing, contact_list, out, total_pre, log_pre, before, amin, tol, u
         current = current.replace(centers=current.centers - drift)
         total[:, :packing.dim] -= drift
     final = contact_network(current, tol=tol)  # raises OverlapError on any overlap
-    touching = final.unlisted
+    zeta_after = float(np.abs(final.zeta).max())
+    touching = contact_network(current, tol=max(tol, DEFAULT_CONTACT_TOL)).unlisted
     if len(touching.get("zeta", ())):
         # pairs that touch without a multiplier (a vertex of the LP picks one self-stress
-        # of several; Newton's list may miss a pair its move closed) are contacts too: a
-        # list without them would leave the certifier a network the packing does not have
+        # of several; Newton's list may miss a pair its move closed) are contacts too, by
+        # the certifier's default tolerance: a list without them would hand the certifier
+        # a network the packing does not have
         extra = pair_keys(touching["i"], touching["j"], touching["image"])
         final_list = list(final_list) + extra
         f = np.concatenate([f, np.zeros(len(extra))])
         current = current.replace(contacts=final_list)
-        final = contact_network(current, tol=tol)
+        final = contact_network(current, tol=max(tol, DEFAULT_CONTACT_TOL))
         if used == "newton":
             listed = {pair_key(*cc) for cc in contact_list}
             added = list(added) + [cc for cc in extra if pair_key(*cc) not in listed]
@@ -332,7 +336,7 @@ def _result(packing, contact_list, out, total_pre, log_pre, before, amin, tol, u
         max_translation=float(np.linalg.norm(total[:, :packing.dim], axis=1).max() / amin),
         max_rotation=float(np.abs(rot).max() if packing.dim == 2
                            else np.linalg.norm(rot, axis=1).max()),
-        zeta_before=before, zeta_after=float(np.abs(final.zeta).max()),
+        zeta_before=before, zeta_after=zeta_after,
         residual=relative_residual(system.A.tocsc(), f), min_force=min_force,
         min_other_zeta=float(near.min()) if near.size else None,
         iterations=steps, dropped=tuple(dropped), added=tuple(added),
