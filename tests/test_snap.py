@@ -157,10 +157,10 @@ def test_inconsistent_network_raises():
     assert contact_network(pert).zeta.min() > 0
     with pytest.raises(SnapError, match="snap_to_contact"):
         snap_to_contact(pert, method="newton")
-    # the SQP (method="auto" after Newton fails) finds the stretched lattice's own jamming
+    # "auto" (for disks the LP chain first) finds the stretched lattice's own jamming
     # point: the contacts that cannot close are dropped, nothing overlaps
     res = snap_to_contact(pert)
-    assert res.method in ("lp", "sqp") and res.newton_error and res.dropped and not res.added
+    assert res.method in ("lp", "sqp") and res.dropped and not res.added
     assert res.zeta_after <= 1e-13 and np.abs(exact_zeta(res.packing)).max() <= 1e-13
     assert res.min_other_zeta > 0
     # the unstretched lattice, shrunk, snaps back to touching (a consistent network)
