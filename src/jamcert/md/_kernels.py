@@ -78,7 +78,19 @@ IS_NTRANSFER = 4
 IS_LOG_ON = 5
 IS_NCHECK = 6  # collision events that turned out not to be contacts (re-predicted)
 IS_MAXITER = 7  # conservative-advancement searches that hit the iteration cap
-N_ISTATE = 8
+# profile counters (cheap integer increments; summed per run by the engine)
+IS_NPREDICT = 8  # particle predictions (one loop over a neighbour list)
+IS_NPAIR = 9  # pair collision-time computations
+IS_NCA = 10  # conservative-advancement steps (ellipse/ellipsoid pair evaluations)
+IS_NPUSH = 11  # heap insertions / key updates
+IS_NPOP = 12  # heap pops (events taken from the heap, stale or not)
+IS_NSTALE = 13  # popped events found invalid (discarded or re-predicted)
+IS_NSIFT = 14  # heap sift steps (swaps while restoring the heap order)
+IS_NRECHECK = 15  # re-check events (capped ellipsoid searches resumed)
+N_ISTATE = 16
+#: names of the profile counters, in istate order from IS_NPREDICT
+PROFILE_KEYS = ("predictions", "pair_times", "ca_steps", "heap_pushes", "heap_pops",
+                "stale_events", "heap_sifts", "rechecks")
 
 #: Iteration cap of the conservative advancement; a search that reaches it schedules a
 #: "check" event at the point reached (safe: the pair is re-predicted from there).
@@ -297,16 +309,20 @@ def _heap_push(ht, hd, istate, cnt, t, i, j, typ, img):
     for m in range(img.shape[0]):
         hd[k, 5 + m] = img[m]
     istate[IS_HSIZE] = hs + 1
+    istate[IS_NPUSH] += 1
     while k > 0:
         p = (k - 1) // 2
         if ht[p] <= ht[k]:
             break
         _heap_swap(ht, hd, p, k)
+        istate[IS_NSIFT] += 1
         k = p
 
 
 @_jit
 def _sift_down(ht, hd, k, hs):
+    """Restore the heap order below k; returns the number of swaps."""
+    nsw = 0
     while True:
         l = 2 * k + 1
         if l >= hs:
@@ -317,7 +333,9 @@ def _sift_down(ht, hd, k, hs):
         if ht[k] <= ht[c]:
             break
         _heap_swap(ht, hd, k, c)
+        nsw += 1
         k = c
+    return nsw
 
 
 @_jit
@@ -332,7 +350,7 @@ def _heap_pop(ht, hd, istate, row):
         ht[0] = ht[hs]
         for m in range(hd.shape[1]):
             hd[0, m] = hd[hs, m]
-        _sift_down(ht, hd, 0, hs)
+        istate[IS_NSIFT] += _sift_down(ht, hd, 0, hs)
     return t
 
 
@@ -718,6 +736,7 @@ def _ellipsoid_time(x, v, q, w, tloc, a, rb, sph, fpar, istate, i, j, shift, t0,
     dt_prev = 0.0
     lam = -1.0
     for _ in range(MAX_CA_ITER):
+        istate[IS_NCA] += 1
         zeta, zdot, h, lam = _pair_scalars(x, v, q, w, tloc, a, g, i, j, shift, t, lam)
         if h < tol:
             if zdot < 0.0:
@@ -784,6 +803,7 @@ def _bracket_root(x, v, q, w, tloc, a, g, i, j, shift, lo, hi, zhi, tol):
 
 @_jit
 def _pair_time(x, v, q, w, tloc, a, rb, sph, fpar, istate, i, j, sh, t0, t_end):
+    istate[IS_NPAIR] += 1
     if sph[i] == 1 and sph[j] == 1:
         g = fpar[FP_G]
         sig = (a[i, 0] + a[j, 0]) * (1.0 + g * t0)
@@ -847,6 +867,7 @@ def predict(S, i, skip, t0):
     x, v, q, w, tloc, a, rb, sph, fpar = S.x, S.v, S.q, S.w, S.tloc, S.a, S.rb, S.sph, S.fpar
     tt = _transfer_time(S.x, S.v, S.tloc, S.nc, S.nrho, S.rb, S.fpar[FP_G], i, t0)
     S.ttrans[i] = tt
+    istate[IS_NPREDICT] += 1
     if np.isfinite(tt):
         _heap_push(ht, hd, istate, cnt, tt, i, -1, EV_TRANSFER, zero)
     tstop = S.fpar[FP_TSTOP]
@@ -1276,16 +1297,17 @@ def run(S, max_coll):
                 S.istate[IS_STATUS] = ST_HEAP_FULL
                 return
         t = _heap_pop(S.ht, S.hd, S.istate, row)
+        S.istate[IS_NPOP] += 1
         i = row[0]
         j = row[1]
-        if row[3] != S.cnt[i]:
-            continue
-        if j >= 0 and row[4] != S.cnt[j]:
+        if row[3] != S.cnt[i] or (j >= 0 and row[4] != S.cnt[j]):
+            S.istate[IS_NSTALE] += 1
             continue
         S.fstate[FS_T] = t
         if row[2] == EV_TRANSFER:
             transfer(S, i, t)
         elif row[2] == EV_RECHECK:
+            S.istate[IS_NRECHECK] += 1
             for m in range(d):
                 img[m] = row[5 + m]
             _shift_into(shv, S.box, S.periodic, img)

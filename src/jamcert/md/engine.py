@@ -150,6 +150,9 @@ class MDEngine:
         self.logging = False
         self._log_chunks = []
         self.totals = {k: 0.0 if k == "time" else 0 for k in TOTALS_KEYS}
+        #: profile counters of the kernels (``_kernels.PROFILE_KEYS``), summed over the
+        #: cycles of this engine object; not checkpointed (they do not shape the run)
+        self.profile = dict.fromkeys(K.PROFILE_KEYS, 0)
 
     # ------------------------------------------------------------------ state access
     @property
@@ -368,6 +371,8 @@ class MDEngine:
         self.totals["checks"] += int(S.istate[K.IS_NCHECK])
         self.totals["maxiter"] += int(S.istate[K.IS_MAXITER])
         self.totals["time"] += t_end
+        for k, key in enumerate(K.PROFILE_KEYS):
+            self.profile[key] += int(S.istate[K.IS_NPREDICT + k])
         return {"t": t_end, "collisions": ncoll, "virial": float(S.fstate[K.FS_VIRIAL]),
                 "impulse": float(S.fstate[K.FS_IMPULSE]), "status": st,
                 "transfers": int(S.istate[K.IS_NTRANSFER])}

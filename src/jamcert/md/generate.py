@@ -579,6 +579,7 @@ def generate_packing(n, dim, *, semiaxes=None, ratio=1.0, beta=0.5, mixture="mon
         "correlation": agree.get("correlation"),
         "sigma_min": agree.get("sigma_min"),
         "totals": dict(engine.totals),
+        "profile": dict(engine.profile),
         "seed": seed,
         "parameters": params,
         "resumed": state is not None,
