@@ -142,7 +142,12 @@ def test_binary_disks_jam():
     assert f.mean() == pytest.approx(1.0)
     assert np.all(f > 0)
     assert st["residual_rel"] < 0.05
-    assert st["correlation"] > 0.9
+    # with one self-stress (M = d N_b − d + 1) the forces are A's null vector; with more
+    # (a backbone one or two contacts above isostatic) they are one vector of a null
+    # space and the correlation with one singular vector means nothing
+    n_b = 120 - st["n_rattlers"]
+    if len(contacts) == 2 * n_b - 2 + 1:
+        assert st["correlation"] > 0.9
     # the packing carries its contacts and has no overlaps
     from jamcert.geometry.contacts import contact_network
 

@@ -33,8 +33,8 @@ CRYSTAL_C_TOL = 0.005
 #: for the seed-1 packing and fails.
 RATTLER_CORRECTED_BAND = (0.93, 1.05)
 
-#: C/d of the same runs (0.868–0.939 measured): clearly below d.
-UNCORRECTED_MAX = 0.96
+#: (C/d of the same runs was 0.868–0.939: below d by about the rattler fraction; the
+#: test asks C to be nearer d (1 − N_r/N) than d, whatever N_r the packing has.)
 
 #: p(3e-4)/p(1e-3) relative to 10/3 (0.971–1.075 measured, σ = 0.027).
 PRESSURE_RATIO_BAND = (0.94, 1.11)
@@ -119,7 +119,7 @@ def test_binary_disks_rattler_corrected_coefficient(binary_disks):
     ratio = eos["C"] / eos["c_expected"]
     lo, hi = RATTLER_CORRECTED_BAND
     assert np.all((ratio > lo) & (ratio < hi)), ratio
-    assert np.all(eos["C"] / 2.0 < UNCORRECTED_MAX), eos["C"]
+    assert np.all(np.abs(eos["C"] - eos["c_expected"]) < np.abs(eos["C"] - 2.0)), eos["C"]
     assert np.all(np.abs(eos["drift_z"]) < 5), eos["drift_z"]
 
 

@@ -18,8 +18,13 @@ Model (Donev, Torquato & Stillinger, J. Comput. Phys. 202, 737 (2005), simplifie
   contains its bounding sphere until its *transfer* event; two particles can collide
   only if their neighbourhoods overlap, so collision searches use short neighbour
   lists, rebuilt for one particle at its transfer (cell grid on neighbourhood centres).
-* Events are kept in a binary heap; an event is stale when a particle's event counter
-  ``cnt`` changed after it was scheduled.
+* Each particle holds one event, its earliest (a collision, its transfer or a
+  re-check), in an indexed binary heap over the particles (as in the C++ codes of
+  Donev et al. 2005 and Baranau & Tallarek); a collision event whose partner's event
+  counter ``cnt`` changed since it was predicted re-predicts the particle.  Pair
+  searches stop at the earliest event found so far.
+* The event loop ``run`` is compiled without reference counting and with its helpers
+  inlined (see ``_jit_nonrt``): nothing in it allocates.
 * Collision times: disks/spheres exactly (quadratic with growth); ellipses/ellipsoids
   by conservative advancement on a rigorous lower bound of the Euclidean gap
   (h ≥ (r·n̂)(1 − 1/μ), from the separating plane of the μ-scaled pair) with the
@@ -38,13 +43,35 @@ from ..geometry.pw import matvec as _mv
 from ..tolerances import MD_SEPARATION_DOUBLING_GAP
 
 _jit = nb.njit(cache=True)
+#: Hot helpers are inlined at numba-IR level: a call that numba does not inline passes
+#: every array argument with a reference-count increment and decrement (atomic), which
+#: for the 40-array MDState or the 10 arrays of a pair search cost more than the
+#: arithmetic (measured: 0.3 µs per ``advance(S, ...)`` call, 0.2 µs per sphere pair
+#: time, i.e. most of the ~20 µs per sphere collision).
+_jit_inline = nb.njit(cache=True, inline="always")
+#: The event loop itself runs without numba's reference counting (``_nrt=False``): with
+#: the hot helpers inlined into it and allocation-free (scratch buffers ``fbuf``/``ibuf``),
+#: no array is created in it, so there is nothing to count; the helpers it still calls
+#: (``_search``, ``_ellipsoid_time``, ``_contact_geometry``) manage their own arrays
+#: and return scalars only.
+_jit_nonrt = nb.njit(cache=True, _nrt=False)
+
+# --- regions of the float scratch buffer ``fbuf`` (3 slots each) ---
+BUF_R, BUF_N, BUF_RHOI, BUF_RHOJ, BUF_CI, BUF_CJ, BUF_SHIFT, BUF_XI, BUF_XJ, BUF_RC = (
+    0, 3, 6, 9, 12, 15, 18, 21, 24, 27)
+BUF_PREDICT = 30
+BUF_SEARCH = 33
+N_FBUF = 36
+#: int scratch ``ibuf``: [0:3] predict's zero image, [4:7] run's image, [8:11], [12:15],
+#: [16:19], [20:23] the neighbour search's image, cell, reach and width
+N_IBUF = 24
 
 # --- status codes (istate[IS_STATUS]) -------------------------------------------------
 ST_COUNT = 0  # requested number of collisions processed
 ST_TIME = 1  # t_stop reached
 ST_REGRID = 2  # a neighbourhood outgrew the cell size: driver must regrid
 ST_NB_OVERFLOW = 3  # neighbour list capacity exceeded
-ST_HEAP_FULL = 4  # event heap capacity exceeded
+ST_HEAP_FULL = 4  # unused since the heap holds one event per particle
 ST_LOG_FULL = 5  # collision log full
 ST_EMPTY = 6  # no events left (nothing can move)
 ST_EVENTS = 7  # event budget of this call exhausted (e.g. a particle flying off, no box)
@@ -71,7 +98,7 @@ FS_VIRIAL = 1  # sum over collisions of J n·r_AB
 FS_IMPULSE = 2  # sum of J
 N_FSTATE = 3
 IS_NCOLL = 0  # collisions processed in this call
-IS_HSIZE = 1
+IS_HSIZE = 1  # unused (the heap always holds N events)
 IS_NLOG = 2
 IS_STATUS = 3
 IS_NTRANSFER = 4
@@ -101,7 +128,8 @@ MDState = namedtuple(
     [
         "x", "v", "q", "w", "tloc", "a", "rb", "sph", "inv_m", "inv_I", "cnt", "ttrans",
         "box", "boxinv", "periodic", "nc", "nrho", "nb_j", "nb_img", "nb_n", "ncell",
-        "head", "nxt", "prv", "cellof", "ht", "hd", "fpar", "fstate", "istate",
+        "head", "nxt", "prv", "cellof", "ev_t", "ev_typ", "ev_j", "ev_cj", "ev_img", "hp",
+        "hpos", "fbuf", "ibuf", "fpar", "fstate", "istate",
         "log_i", "log_f", "scratch_j", "scratch_n",
     ],
 )
@@ -109,7 +137,7 @@ MDState = namedtuple(
 # ------------------------------------------------------------------ small vector helpers
 
 
-@_jit
+@_jit_inline
 def _cross_w(w, r, d):
     """ω × r (2D: ω a scalar in w[0])."""
     out = np.empty(d)
@@ -123,20 +151,7 @@ def _cross_w(w, r, d):
     return out
 
 
-@_jit
-def _cross_rn(r, n, d):
-    """r × n (2D: scalar in out[0])."""
-    out = np.zeros(3)
-    if d == 2:
-        out[0] = r[0] * n[1] - r[1] * n[0]
-    else:
-        out[0] = r[1] * n[2] - r[2] * n[1]
-        out[1] = r[2] * n[0] - r[0] * n[2]
-        out[2] = r[0] * n[1] - r[1] * n[0]
-    return out
-
-
-@_jit
+@_jit_inline
 def _dot(a, b):
     acc = 0.0
     for k in range(a.shape[0]):
@@ -144,7 +159,7 @@ def _dot(a, b):
     return acc
 
 
-@_jit
+@_jit_inline
 def _norm(a):
     return np.sqrt(_dot(a, a))
 
@@ -220,7 +235,7 @@ def _shape_inv(q, a, scale, d):
     return P
 
 
-@_jit
+@_jit_inline
 def _frac(S, p):
     """Fractional coordinates p Λ⁻¹ (row vector times the inverse box)."""
     d = p.shape[0]
@@ -231,7 +246,7 @@ def _frac(S, p):
     return out
 
 
-@_jit
+@_jit_inline
 def _shift_into(out, box, periodic, img):
     d = out.shape[0]
     for m in range(d):
@@ -242,7 +257,7 @@ def _shift_into(out, box, periodic, img):
                 out[m] += img[k] * box[k, m]
 
 
-@_jit
+@_jit_inline
 def _shift(S, img):
     out = np.zeros(S.x.shape[1])
     _shift_into(out, S.box, S.periodic, img)
@@ -252,7 +267,7 @@ def _shift(S, img):
 # ------------------------------------------------------------------ particle state
 
 
-@_jit
+@_jit_inline
 def advance(S, i, t):
     """Bring particle i's stored state to time t (free flight)."""
     dt = t - S.tloc[i]
@@ -262,7 +277,14 @@ def advance(S, i, t):
     for k in range(d):
         S.x[i, k] += S.v[i, k] * dt
     if S.sph[i] == 0:
-        S.q[i] = _orient_at(S.q[i], S.w[i], dt, d)
+        if d == 2:
+            S.q[i, 0] = S.q[i, 0] + S.w[i, 0] * dt
+        else:
+            o0, o1, o2, o3 = _orient3(S.q[i], S.w[i], dt)
+            S.q[i, 0] = o0
+            S.q[i, 1] = o1
+            S.q[i, 2] = o2
+            S.q[i, 3] = o3
     S.tloc[i] = t
 
 
@@ -272,113 +294,85 @@ def advance_all(S, t):
         advance(S, i, t)
 
 
-@_jit
+@_jit_inline
 def _pos_at(x, v, tloc, i, t):
     return x[i] + v[i] * (t - tloc[i])
 
 
 # ------------------------------------------------------------------ event heap
+# One event per particle (its earliest: a collision, its transfer or a re-check) in an
+# indexed binary min-heap over the particles: ``hp[k]`` is the particle at heap slot k,
+# ``hpos[i]`` the slot of particle i, ``ev_t[i]`` its key.  The heap always holds N
+# entries, so it never fills, never needs compaction, and a key update moves one entry.
 # Hot helpers take the arrays they need rather than the whole MDState: passing the
-# 34-array namedtuple costs a reference-count update per array per call.
+# namedtuple costs a reference-count update per array per call.
 
 
-@_jit
-def _heap_swap(ht, hd, a, b):
-    t = ht[a]
-    ht[a] = ht[b]
-    ht[b] = t
-    for m in range(hd.shape[1]):
-        v = hd[a, m]
-        hd[a, m] = hd[b, m]
-        hd[b, m] = v
+@_jit_inline
+def _hswap(hp, hpos, a, b):
+    pa = hp[a]
+    pb = hp[b]
+    hp[a] = pb
+    hp[b] = pa
+    hpos[pb] = a
+    hpos[pa] = b
 
 
-@_jit
-def _heap_push(ht, hd, istate, cnt, t, i, j, typ, img):
-    hs = istate[IS_HSIZE]
-    if hs >= ht.shape[0]:
-        istate[IS_STATUS] = ST_HEAP_FULL
-        return
-    k = hs
-    ht[k] = t
-    hd[k, 0] = i
-    hd[k, 1] = j
-    hd[k, 2] = typ
-    hd[k, 3] = cnt[i]
-    hd[k, 4] = cnt[j] if j >= 0 else 0
-    for m in range(img.shape[0]):
-        hd[k, 5 + m] = img[m]
-    istate[IS_HSIZE] = hs + 1
-    istate[IS_NPUSH] += 1
+@_jit_inline
+def _sift_up(ev_t, hp, hpos, k):
+    """Move slot k up to its place; returns the number of swaps."""
+    nsw = 0
     while k > 0:
         p = (k - 1) // 2
-        if ht[p] <= ht[k]:
+        if ev_t[hp[p]] <= ev_t[hp[k]]:
             break
-        _heap_swap(ht, hd, p, k)
-        istate[IS_NSIFT] += 1
+        _hswap(hp, hpos, p, k)
+        nsw += 1
         k = p
+    return nsw
 
 
-@_jit
-def _sift_down(ht, hd, k, hs):
-    """Restore the heap order below k; returns the number of swaps."""
+@_jit_inline
+def _sift_down(ev_t, hp, hpos, k):
+    """Move slot k down to its place; returns the number of swaps."""
+    hs = hp.shape[0]
     nsw = 0
     while True:
         l = 2 * k + 1
         if l >= hs:
             break
         c = l
-        if l + 1 < hs and ht[l + 1] < ht[l]:
+        if l + 1 < hs and ev_t[hp[l + 1]] < ev_t[hp[l]]:
             c = l + 1
-        if ht[k] <= ht[c]:
+        if ev_t[hp[k]] <= ev_t[hp[c]]:
             break
-        _heap_swap(ht, hd, k, c)
+        _hswap(hp, hpos, k, c)
         nsw += 1
         k = c
     return nsw
 
 
-@_jit
-def _heap_pop(ht, hd, istate, row):
-    """Remove the top event, copying its data into ``row``; returns its time."""
-    t = ht[0]
-    for m in range(hd.shape[1]):
-        row[m] = hd[0, m]
-    hs = istate[IS_HSIZE] - 1
-    istate[IS_HSIZE] = hs
-    if hs > 0:
-        ht[0] = ht[hs]
-        for m in range(hd.shape[1]):
-            hd[0, m] = hd[hs, m]
-        istate[IS_NSIFT] += _sift_down(ht, hd, 0, hs)
-    return t
-
-
-@_jit
-def _heap_compact(ht, hd, istate, cnt):
-    """Drop stale events and re-heapify (called when the heap is nearly full)."""
-    hs = istate[IS_HSIZE]
-    w = 0
-    for k in range(hs):
-        i = hd[k, 0]
-        j = hd[k, 1]
-        if hd[k, 3] != cnt[i]:
-            continue
-        if j >= 0 and hd[k, 4] != cnt[j]:
-            continue
-        ht[w] = ht[k]
-        for m in range(hd.shape[1]):
-            hd[w, m] = hd[k, m]
-        w += 1
-    istate[IS_HSIZE] = w
-    for start in range(w // 2 - 1, -1, -1):
-        _sift_down(ht, hd, start, w)
+@_jit_inline
+def _set_event(S, i, t, typ, j, img):
+    """Make (t, typ, partner j with its event counter, image) particle i's one event."""
+    old = S.ev_t[i]
+    S.ev_t[i] = t
+    S.ev_typ[i] = typ
+    S.ev_j[i] = j
+    S.ev_cj[i] = S.cnt[j] if j >= 0 else 0
+    for m in range(img.shape[0]):
+        S.ev_img[i, m] = img[m]
+    S.istate[IS_NPUSH] += 1
+    if t < old:
+        S.istate[IS_NSIFT] += _sift_up(S.ev_t, S.hp, S.hpos, S.hpos[i])
+    elif t > old:
+        S.istate[IS_NSIFT] += _sift_down(S.ev_t, S.hp, S.hpos, S.hpos[i])
 
 
 # ------------------------------------------------------------------ collision prediction
 
 
-@_jit
+@_jit_inline
 def _sphere_time_coef(a, b, c):
     """First τ ≥ 0 with a τ² + 2 b τ + c = 0 crossing from positive (apart) to negative."""
     if c <= 0.0:
@@ -399,7 +393,7 @@ def _sphere_time_coef(a, b, c):
     return c / den
 
 
-@_jit
+@_jit_inline
 def _sphere_pair_time(x, v, tloc, i, j, sh, t0, sig, gsig):
     """First τ ≥ 0 at which |r_ij(t0 + τ)| = sig + gsig τ while closing (inf if none).
 
@@ -594,7 +588,7 @@ def _pw_lambda3(r0, r1, r2, A, B, lam0):
     return lam, 2
 
 
-@_jit
+@_jit_inline
 def _pair_scalars3(x, v, q, w, tloc, a, g, i, j, shift, t, lam0):
     """3D ``_pair_scalars``: ζ, dζ/dt, h and λ with scalars and tuples only."""
     scale = 1.0 + g * t
@@ -639,7 +633,7 @@ def _pair_scalars3(x, v, q, w, tloc, a, g, i, j, shift, t, lam0):
     return zeta, zdot, h, lam
 
 
-@_jit
+@_jit_inline
 def _pair_scalars(x, v, q, w, tloc, a, g, i, j, shift, t, lam0=-1.0):
     """ζ, dζ/dt, gap lower bound h and λ of ``pair_eval``, without allocation.
 
@@ -730,7 +724,10 @@ def _ellipsoid_time(x, v, q, w, tloc, a, rb, sph, fpar, istate, i, j, shift, t0,
     scale_end = 1.0 + g * t_end if np.isfinite(t_end) else 1.0
     wi = _norm(w[i]) if sph[i] == 0 else 0.0
     wj = _norm(w[j]) if sph[j] == 0 else 0.0
-    vb = (_norm(v[j] - v[i]) + (wi * rb[i] + wj * rb[j]) * scale_end + (rb[i] + rb[j]) * g)
+    vr2 = 0.0
+    for k in range(d):
+        vr2 += (v[j, k] - v[i, k]) ** 2
+    vb = (np.sqrt(vr2) + (wi * rb[i] + wj * rb[j]) * scale_end + (rb[i] + rb[j]) * g)
     if vb <= 0.0:
         return np.inf
     dt_prev = 0.0
@@ -801,7 +798,7 @@ def _bracket_root(x, v, q, w, tloc, a, g, i, j, shift, lo, hi, zhi, tol):
     return lo
 
 
-@_jit
+@_jit_inline
 def _pair_time(x, v, q, w, tloc, a, rb, sph, fpar, istate, i, j, sh, t0, t_end):
     istate[IS_NPAIR] += 1
     if sph[i] == 1 and sph[j] == 1:
@@ -811,7 +808,7 @@ def _pair_time(x, v, q, w, tloc, a, rb, sph, fpar, istate, i, j, sh, t0, t_end):
     return _ellipsoid_time(x, v, q, w, tloc, a, rb, sph, fpar, istate, i, j, sh, t0, t_end)
 
 
-@_jit
+@_jit_inline
 def _transfer_time(x, v, tloc, nc, nrho, rb, g, i, t0):
     """Lower bound of the time at which i's bounding sphere leaves its neighbourhood."""
     d = x.shape[1]
@@ -830,87 +827,96 @@ def _transfer_time(x, v, tloc, nc, nrho, rb, g, i, t0):
     return t0 + room / speed
 
 
-@_jit
+@_jit_inline
 def _pair_wanted(inv_m, inv_I, i, j):
     """False for pairs that can never collide (both particles immobile)."""
     return not (inv_m[i] == 0.0 and inv_m[j] == 0.0 and inv_I[i] == 0.0 and inv_I[j] == 0.0)
 
 
-@_jit
-def _schedule_pair(S, i, j, img, sh, t0, tt):
-    """Search pair (i, j, img) from t0 and push its collision or a re-check event.
-
-    Ellipsoid searches stop at t0 + FP_HORIZON (a few mean collision times): most pairs
-    are re-predicted long before because one of the particles collides; the re-check
-    event (valid only while both event counters are unchanged) resumes the search.
-    """
-    t_full = min(min(tt, S.ttrans[j]), S.fpar[FP_TSTOP])
-    t_end = t_full
-    ell = not (S.sph[i] == 1 and S.sph[j] == 1)
-    if ell:
-        t_end = min(t_full, t0 + S.fpar[FP_HORIZON])
-    tc = _pair_time(S.x, S.v, S.q, S.w, S.tloc, S.a, S.rb, S.sph, S.fpar, S.istate, i, j, sh,
-                    t0, t_end)
-    if tc < t_end:
-        _heap_push(S.ht, S.hd, S.istate, S.cnt, tc, i, j, EV_COLLISION, img)
-    elif ell and t_end < t_full:
-        _heap_push(S.ht, S.hd, S.istate, S.cnt, t_end, i, j, EV_RECHECK, img)
-
-
-@_jit
+@_jit_inline
 def predict(S, i, skip, t0):
-    """Schedule i's transfer and its collisions with every neighbour (except ``skip``)."""
+    """Set i's event: the earliest of its transfer and its collisions (all neighbours but
+    ``skip``), searched only up to the earliest found so far.
+
+    Correctness (one event per particle): a collision of a pair is found by whichever
+    of the two was predicted last with both current states; the other's event is at
+    or before it, and an event whose partner changed since (its counter) re-predicts
+    the particle when popped.  Pair searches stop at the partner's transfer (it then
+    re-predicts itself) and, for ellipses/ellipsoids, at t0 + FP_HORIZON (a few mean
+    collision times): the event is then a re-check at that time, which re-predicts i.
+    """
     d = S.x.shape[1]
-    zero = np.zeros(d, dtype=np.int64)
-    sh = np.zeros(d)
-    ht, hd, istate, cnt = S.ht, S.hd, S.istate, S.cnt
+    zero = S.ibuf[0:d]
+    for m in range(d):
+        zero[m] = 0
+    sh = S.fbuf[BUF_PREDICT:BUF_PREDICT + d]
+    istate = S.istate
     x, v, q, w, tloc, a, rb, sph, fpar = S.x, S.v, S.q, S.w, S.tloc, S.a, S.rb, S.sph, S.fpar
     tt = _transfer_time(S.x, S.v, S.tloc, S.nc, S.nrho, S.rb, S.fpar[FP_G], i, t0)
     S.ttrans[i] = tt
     istate[IS_NPREDICT] += 1
-    if np.isfinite(tt):
-        _heap_push(ht, hd, istate, cnt, tt, i, -1, EV_TRANSFER, zero)
+    best = tt
+    btyp = EV_TRANSFER
+    bk = -1
     tstop = S.fpar[FP_TSTOP]
+    t_hz = t0 + S.fpar[FP_HORIZON]
+    capped = False
     for k in range(S.nb_n[i]):
         j = S.nb_j[i, k]
         if j == skip or not _pair_wanted(S.inv_m, S.inv_I, i, j):
             continue
-        img = S.nb_img[i, k]
-        _shift_into(sh, S.box, S.periodic, img)
-        if sph[i] == 1 and sph[j] == 1:
-            t_end = min(min(tt, S.ttrans[j]), tstop)
-            tc = _pair_time(x, v, q, w, tloc, a, rb, sph, fpar, istate, i, j, sh, t0, t_end)
-            if tc < t_end:
-                _heap_push(ht, hd, istate, cnt, tc, i, j, EV_COLLISION, img)
-        else:
-            _schedule_pair(S, i, j, img, sh, t0, tt)
+        t_end = min(min(best, S.ttrans[j]), tstop)
+        if not (sph[i] == 1 and sph[j] == 1) and t_hz < t_end:
+            t_end = t_hz
+            capped = True
+        _shift_into(sh, S.box, S.periodic, S.nb_img[i, k])
+        tc = _pair_time(x, v, q, w, tloc, a, rb, sph, fpar, istate, i, j, sh, t0, t_end)
+        if tc < t_end:
+            best = tc
+            btyp = EV_COLLISION
+            bk = k
+    if capped and t_hz < best:
+        best = t_hz
+        btyp = EV_RECHECK
+        bk = -1
+    if bk >= 0:
+        _set_event(S, i, best, btyp, S.nb_j[i, bk], S.nb_img[i, bk])
+    else:
+        _set_event(S, i, best, btyp, -1, zero)
 
 
 # ------------------------------------------------------------------ neighbourhoods
 
 
-@_jit
+@_jit_inline
 def _wrap(S, i):
-    """Wrap particle i (and its state) into the primary cell."""
+    """Wrap particle i (and its state) into the primary cell; True if it moved."""
     if not S.periodic:
-        return
+        return False
     d = S.x.shape[1]
-    f = _frac(S, S.x[i])
+    moved = False
     for k in range(d):
-        m = np.floor(f[k])
+        fk = 0.0
+        for c in range(d):
+            fk += S.x[i, c] * S.boxinv[c, k]
+        m = np.floor(fk)
         if m != 0.0:
+            moved = True
             for c in range(d):
                 S.x[i, c] -= m * S.box[k, c]
+    return moved
 
 
-@_jit
+@_jit_inline
 def _cell_of(S, p):
     d = S.x.shape[1]
-    f = _frac(S, p)
     idx = 0
     mult = 1
     for k in range(d):
-        fk = f[k] - np.floor(f[k])
+        fk = 0.0
+        for m in range(d):
+            fk += p[m] * S.boxinv[m, k]
+        fk = fk - np.floor(fk)
         c = int(fk * S.ncell[k])
         if c >= S.ncell[k]:
             c = S.ncell[k] - 1
@@ -921,7 +927,7 @@ def _cell_of(S, p):
     return idx
 
 
-@_jit
+@_jit_inline
 def _cell_insert(S, i):
     c = _cell_of(S, S.nc[i])
     S.cellof[i] = c
@@ -932,7 +938,7 @@ def _cell_insert(S, i):
     S.head[c] = i
 
 
-@_jit
+@_jit_inline
 def _cell_remove(S, i):
     c = S.cellof[i]
     if c < 0:
@@ -946,7 +952,7 @@ def _cell_remove(S, i):
     S.cellof[i] = -1
 
 
-@_jit
+@_jit_inline
 def _use_grid(S):
     if not S.periodic:
         return False
@@ -964,14 +970,18 @@ def _search(S, i):
     cap = S.scratch_j.shape[0]
     cnt = 0
     ci = S.nc[i]
-    img = np.zeros(d, dtype=np.int64)
-    sh = np.zeros(d)
+    img = S.ibuf[8:8 + d]
+    for k in range(d):
+        img[k] = 0
+    sh = S.fbuf[BUF_SEARCH:BUF_SEARCH + d]
     nc, nrho, head, nxt = S.nc, S.nrho, S.head, S.nxt
     if _use_grid(S):
-        f = _frac(S, ci)
-        base = np.empty(d, dtype=np.int64)
+        base = S.ibuf[12:12 + d]
         for k in range(d):
-            fk = f[k] - np.floor(f[k])
+            fk = 0.0
+            for m in range(d):
+                fk += ci[m] * S.boxinv[m, k]
+            fk = fk - np.floor(fk)
             c = int(fk * S.ncell[k])
             base[k] = min(max(c, 0), S.ncell[k] - 1)
         ncomb = 3**d
@@ -1006,7 +1016,8 @@ def _search(S, i):
                             S.istate[IS_STATUS] = ST_NB_OVERFLOW
                             return cnt
                         S.scratch_j[cnt] = j
-                        S.scratch_n[cnt] = img
+                        for c_ in range(S.x.shape[1]):
+                            S.scratch_n[cnt, c_] = img[c_]
                         cnt += 1
                 j = nxt[j]
         return cnt
@@ -1014,23 +1025,29 @@ def _search(S, i):
         for j in range(n):
             if j == i:
                 continue
-            if _norm(S.nc[j] - ci) < S.nrho[i] + S.nrho[j]:
+            dist2 = 0.0
+            for m in range(d):
+                dist2 += (S.nc[j, m] - ci[m]) ** 2
+            if np.sqrt(dist2) < S.nrho[i] + S.nrho[j]:
                 if cnt >= cap:
                     S.istate[IS_STATUS] = ST_NB_OVERFLOW
                     return cnt
                 S.scratch_j[cnt] = j
-                S.scratch_n[cnt] = img
+                for c_ in range(S.x.shape[1]):
+                    S.scratch_n[cnt, c_] = img[c_]
                 cnt += 1
         return cnt
     # small periodic box: brute force over particles and images
-    reach = np.empty(d, dtype=np.int64)
+    reach = S.ibuf[16:16 + d]
+    width = S.ibuf[20:20 + d]
     rmax = S.fpar[FP_RHO_CAP]
     for k in range(d):
         colk = 0.0
         for m in range(d):
             colk += S.boxinv[m, k] ** 2
         reach[k] = int(np.ceil((S.nrho[i] + rmax) * np.sqrt(colk))) + 1
-    width = 2 * reach + 1
+    for k in range(d):
+        width[k] = 2 * reach[k] + 1
     ncomb = 1
     for k in range(d):
         ncomb *= width[k]
@@ -1045,33 +1062,42 @@ def _search(S, i):
                     zero = False
             if j == i and zero:
                 continue
-            sh = _shift(S, img)
-            if _norm(S.nc[j] + sh - ci) < S.nrho[i] + S.nrho[j]:
+            _shift_into(sh, S.box, S.periodic, img)
+            dist2 = 0.0
+            for m in range(d):
+                dist2 += (S.nc[j, m] + sh[m] - ci[m]) ** 2
+            if np.sqrt(dist2) < S.nrho[i] + S.nrho[j]:
                 if cnt >= cap:
                     S.istate[IS_STATUS] = ST_NB_OVERFLOW
                     return cnt
                 S.scratch_j[cnt] = j
-                S.scratch_n[cnt] = img
+                for c_ in range(S.x.shape[1]):
+                    S.scratch_n[cnt, c_] = img[c_]
                 cnt += 1
     return cnt
 
 
-@_jit
+@_jit_inline
 def _new_neighbourhood(S, i, t):
-    """Re-centre i's neighbourhood at its (wrapped) position; False if a regrid is needed."""
+    """Re-centre i's neighbourhood at its (wrapped) position.
+
+    Returns 0 if a regrid is needed, 2 if wrapping moved the particle by a lattice
+    vector (its images relative to others changed), else 1.
+    """
     g = S.fpar[FP_G]
     rb_now = S.rb[i] * (1.0 + g * t)
     cap = S.fpar[FP_RHO_CAP]
     if rb_now * (1.0 + S.fpar[FP_SKIN_MIN]) > cap:
         S.istate[IS_STATUS] = ST_REGRID
-        return False
-    _wrap(S, i)
-    S.nc[i] = S.x[i]
+        return 0
+    moved = _wrap(S, i)
+    for c_ in range(S.x.shape[1]):
+        S.nc[i, c_] = S.x[i, c_]
     S.nrho[i] = min(rb_now * (1.0 + S.fpar[FP_SKIN]), cap)
-    return True
+    return 2 if moved else 1
 
 
-@_jit
+@_jit_inline
 def _remove_from_list(nb_j, nb_img, nb_n, j, i):
     k = 0
     d = nb_img.shape[2]
@@ -1086,7 +1112,7 @@ def _remove_from_list(nb_j, nb_img, nb_n, j, i):
             k += 1
 
 
-@_jit
+@_jit_inline
 def transfer(S, i, t):
     """Transfer event: new neighbourhood and neighbour list for i, then re-predict i."""
     advance(S, i, t)
@@ -1098,7 +1124,8 @@ def transfer(S, i, t):
     S.nb_n[i] = 0
     if use_grid:
         _cell_remove(S, i)
-    if not _new_neighbourhood(S, i, t):
+    moved = _new_neighbourhood(S, i, t)
+    if moved == 0:
         return
     if use_grid:
         _cell_insert(S, i)
@@ -1112,17 +1139,21 @@ def transfer(S, i, t):
     for k in range(cnt):
         j = S.scratch_j[k]
         S.nb_j[i, k] = j
-        S.nb_img[i, k] = S.scratch_n[k]
+        for c_ in range(S.x.shape[1]):
+            S.nb_img[i, k, c_] = S.scratch_n[k, c_]
         if j != i:
             m = S.nb_n[j]
             if m >= cap:
                 S.istate[IS_STATUS] = ST_NB_OVERFLOW
                 return
             S.nb_j[j, m] = i
-            S.nb_img[j, m] = -S.scratch_n[k]
+            for c in range(S.nb_img.shape[2]):
+                S.nb_img[j, m, c] = -S.scratch_n[k, c]
             S.nb_n[j] = m + 1
     S.nb_n[i] = cnt
-    S.cnt[i] += 1
+    if moved == 2:
+        # others' events with i hold its old image; only then must they be re-predicted
+        S.cnt[i] += 1
     S.istate[IS_NTRANSFER] += 1
     predict(S, i, -1, t)
 
@@ -1140,7 +1171,7 @@ def rebuild(S):
     for i in range(n):
         S.tloc[i] = 0.0
         S.cellof[i] = -1
-        if not _new_neighbourhood(S, i, 0.0):
+        if _new_neighbourhood(S, i, 0.0) == 0:
             return
         if use_grid:
             _cell_insert(S, i)
@@ -1154,46 +1185,87 @@ def rebuild(S):
             return
         for k in range(cnt):
             S.nb_j[i, k] = S.scratch_j[k]
-            S.nb_img[i, k] = S.scratch_n[k]
+            for c_ in range(S.x.shape[1]):
+                S.nb_img[i, k, c_] = S.scratch_n[k, c_]
         S.nb_n[i] = cnt
     for i in range(n):
         S.ttrans[i] = _transfer_time(S.x, S.v, S.tloc, S.nc, S.nrho, S.rb, S.fpar[FP_G], i,
                                      0.0)
     for i in range(n):
         S.cnt[i] += 1
-    d = S.x.shape[1]
-    zero = np.zeros(d, dtype=np.int64)
-    sh = np.zeros(d)
+        S.ev_t[i] = np.inf
+        S.hp[i] = i
+        S.hpos[i] = i
     for i in range(n):
-        tt = S.ttrans[i]
-        if np.isfinite(tt):
-            _heap_push(S.ht, S.hd, S.istate, S.cnt, tt, i, -1, EV_TRANSFER, zero)
-        for k in range(S.nb_n[i]):
-            j = S.nb_j[i, k]
-            img = S.nb_img[i, k]
-            # each pair once: from its lower index (self-images: the positive image)
-            if j < i:
-                continue
-            if j == i:
-                first = 0
-                for m in range(d):
-                    if img[m] != 0:
-                        first = img[m]
-                        break
-                if first < 0:
-                    continue
-            if not _pair_wanted(S.inv_m, S.inv_I, i, j):
-                continue
-            _shift_into(sh, S.box, S.periodic, img)
-            _schedule_pair(S, i, j, img, sh, 0.0, tt)
-        if S.istate[IS_STATUS] == ST_HEAP_FULL:
-            return
+        predict(S, i, -1, 0.0)
 
 
 # ------------------------------------------------------------------ collisions
 
 
+@_jit_inline
+def _cross3_into(out, r, n):
+    """out = r × n (3D), without allocation."""
+    out[0] = r[1] * n[2] - r[2] * n[1]
+    out[1] = r[2] * n[0] - r[0] * n[2]
+    out[2] = r[0] * n[1] - r[1] * n[0]
+
+
 @_jit
+def _contact_geometry(x, v, q, w, tloc, a, g, i, j, shift, t, fb):
+    """Normal, contact point and centres of a colliding pair into ``fb``; returns h.
+
+    The quantities of ``pair_eval`` without allocation: λ from ``_pair_scalars`` (the
+    same PW iteration), then n = Y⁻¹ r, n̂ = n/|n| and r_C = r_i + (1 − λ) X_i⁻¹ n.
+    """
+    d = x.shape[1]
+    zeta, zdot, h, lam = _pair_scalars(x, v, q, w, tloc, a, g, i, j, shift, t, -1.0)
+    scale = 1.0 + g * t
+    dti = t - tloc[i]
+    dtj = t - tloc[j]
+    for m in range(d):
+        fb[BUF_XI + m] = x[i, m] + v[i, m] * dti
+        fb[BUF_XJ + m] = x[j, m] + v[j, m] * dtj + shift[m]
+    r0 = fb[BUF_XJ] - fb[BUF_XI]
+    r1 = fb[BUF_XJ + 1] - fb[BUF_XI + 1]
+    if d == 2:
+        th = q[i, 0] + w[i, 0] * dti
+        c, s = np.cos(th), np.sin(th)
+        e0 = (scale * a[i, 0]) ** 2
+        e1 = (scale * a[i, 1]) ** 2
+        A = (c * c * e0 + s * s * e1, c * s * e0 - s * c * e1, 0.0, s * s * e0 + c * c * e1,
+             0.0, 1.0)
+        th = q[j, 0] + w[j, 0] * dtj
+        c, s = np.cos(th), np.sin(th)
+        e0 = (scale * a[j, 0]) ** 2
+        e1 = (scale * a[j, 1]) ** 2
+        B = (c * c * e0 + s * s * e1, c * s * e0 - s * c * e1, 0.0, s * s * e0 + c * c * e1,
+             0.0, 1.0)
+        r2 = 0.0
+    else:
+        r2 = fb[BUF_XJ + 2] - fb[BUF_XI + 2]
+        qa = _orient3(q[i], w[i], dti)
+        A = _pmat3(qa[0], qa[1], qa[2], qa[3], (scale * a[i, 0]) ** 2, (scale * a[i, 1]) ** 2,
+                   (scale * a[i, 2]) ** 2)
+        qb = _orient3(q[j], w[j], dtj)
+        B = _pmat3(qb[0], qb[1], qb[2], qb[3], (scale * a[j, 0]) ** 2, (scale * a[j, 1]) ** 2,
+                   (scale * a[j, 2]) ** 2)
+    # in 2D the third row/column is the identity, so the 3×3 algebra is the 2×2 one
+    G = _inv3(*_lin3(lam, A, B))
+    n0, n1, n2 = _mv3(G, r0, r1, r2)
+    nn = np.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
+    pa0, pa1, pa2 = _mv3(A, n0, n1, n2)
+    fb[BUF_N] = n0 / nn
+    fb[BUF_N + 1] = n1 / nn
+    fb[BUF_RC] = fb[BUF_XI] + (1.0 - lam) * pa0
+    fb[BUF_RC + 1] = fb[BUF_XI + 1] + (1.0 - lam) * pa1
+    if d == 3:
+        fb[BUF_N + 2] = n2 / nn
+        fb[BUF_RC + 2] = fb[BUF_XI + 2] + (1.0 - lam) * pa2
+    return h
+
+
+@_jit_inline
 def collide(S, i, j, img, t):
     """Process the collision of i with image ``img`` of j at time t; re-predict both."""
     d = S.x.shape[1]
@@ -1202,42 +1274,72 @@ def collide(S, i, j, img, t):
     g = S.fpar[FP_G]
     scale = 1.0 + g * t
     gs = g / scale
-    shift = _shift(S, img)
+    fb = S.fbuf
+    shift = fb[BUF_SHIFT:BUF_SHIFT + d]
+    _shift_into(shift, S.box, S.periodic, img)
+    r = fb[BUF_R:BUF_R + d]
+    nhat = fb[BUF_N:BUF_N + d]
+    rho_i = fb[BUF_RHOI:BUF_RHOI + d]
+    rho_j = fb[BUF_RHOJ:BUF_RHOJ + d]
     touching = True
     if S.sph[i] == 1 and S.sph[j] == 1:
-        r = S.x[j] + shift - S.x[i]
-        nhat = r / _norm(r)
-        rho_i = S.a[i, 0] * scale * nhat
-        rho_j = -S.a[j, 0] * scale * nhat
+        for m in range(d):
+            r[m] = S.x[j, m] + shift[m] - S.x[i, m]
+        rr = _norm(r)
+        for m in range(d):
+            nhat[m] = r[m] / rr
+            rho_i[m] = S.a[i, 0] * scale * nhat[m]
+            rho_j[m] = -S.a[j, 0] * scale * nhat[m]
     else:
-        zeta, zdot, h, nhat, rC, xi, xj, lam = pair_eval(S.x, S.v, S.q, S.w, S.tloc, S.a, g, i, j,
-                                                    shift, t)
-        r = xj - xi
-        rho_i = rC - xi
-        rho_j = rC - xj
+        h = _contact_geometry(S.x, S.v, S.q, S.w, S.tloc, S.a, g, i, j, shift, t, fb)
+        for m in range(d):
+            r[m] = fb[BUF_XJ + m] - fb[BUF_XI + m]
+            rho_i[m] = fb[BUF_RC + m] - fb[BUF_XI + m]
+            rho_j[m] = fb[BUF_RC + m] - fb[BUF_XJ + m]
         # a "check" event from an unconverged search, or a grazing miss
         if h > 1e3 * S.fpar[FP_TOL] * min(S.rb[i], S.rb[j]):
             touching = False
     if touching:
-        wrel = _dot(nhat, S.v[j] + _cross_w(S.w[j], rho_j, d) - S.v[i]
-                    - _cross_w(S.w[i], rho_i, d))
+        # normal relative velocity of the contact points: n·(v_j + ω_j × ρ_j − v_i − ω_i × ρ_i)
+        wrel = 0.0
+        for m in range(d):
+            wrel += nhat[m] * (S.v[j, m] - S.v[i, m])
+        if d == 2:
+            wrel += S.w[j, 0] * (rho_j[0] * nhat[1] - rho_j[1] * nhat[0])
+            wrel -= S.w[i, 0] * (rho_i[0] * nhat[1] - rho_i[1] * nhat[0])
+        else:
+            ci = fb[BUF_CI:BUF_CI + 3]
+            cj = fb[BUF_CJ:BUF_CJ + 3]
+            _cross3_into(ci, rho_i, nhat)
+            _cross3_into(cj, rho_j, nhat)
+            # n·(ω × ρ) = ω·(ρ × n)
+            wrel += S.w[j, 0] * cj[0] + S.w[j, 1] * cj[1] + S.w[j, 2] * cj[2]
+            wrel -= S.w[i, 0] * ci[0] + S.w[i, 1] * ci[1] + S.w[i, 2] * ci[2]
         grow = gs * _dot(nhat, r)
         if wrel - grow < 0.0:
             sc2 = scale * scale
-            ci = _cross_rn(rho_i, nhat, d)
-            cj = _cross_rn(rho_j, nhat, d)
-            kinv = (S.inv_m[i] + S.inv_m[j] + S.inv_I[i] / sc2 * _dot(ci, ci)
-                    + S.inv_I[j] / sc2 * _dot(cj, cj))
+            if d == 2:
+                ci0 = rho_i[0] * nhat[1] - rho_i[1] * nhat[0]
+                cj0 = rho_j[0] * nhat[1] - rho_j[1] * nhat[0]
+                cci = ci0 * ci0
+                ccj = cj0 * cj0
+            else:
+                cci = _dot(ci, ci)
+                ccj = _dot(cj, cj)
+            kinv = (S.inv_m[i] + S.inv_m[j] + S.inv_I[i] / sc2 * cci + S.inv_I[j] / sc2 * ccj)
             if kinv > 0.0:
                 dw = 2.0 * (grow - wrel)
                 J = dw / kinv
                 for m in range(d):
                     S.v[j, m] += S.inv_m[j] * J * nhat[m]
                     S.v[i, m] -= S.inv_m[i] * J * nhat[m]
-                nrot = 1 if d == 2 else 3
-                for m in range(nrot):
-                    S.w[j, m] += S.inv_I[j] / sc2 * J * cj[m]
-                    S.w[i, m] -= S.inv_I[i] / sc2 * J * ci[m]
+                if d == 2:
+                    S.w[j, 0] += S.inv_I[j] / sc2 * J * cj0
+                    S.w[i, 0] -= S.inv_I[i] / sc2 * J * ci0
+                else:
+                    for m in range(3):
+                        S.w[j, m] += S.inv_I[j] / sc2 * J * cj[m]
+                        S.w[i, m] -= S.inv_I[i] / sc2 * J * ci[m]
                 S.fstate[FS_VIRIAL] += J * _dot(nhat, r)
                 S.fstate[FS_IMPULSE] += J
                 S.istate[IS_NCOLL] += 1
@@ -1266,13 +1368,11 @@ def collide(S, i, j, img, t):
 # ------------------------------------------------------------------ main loop
 
 
-@_jit
+@_jit_nonrt
 def run(S, max_coll):
     """Process events until ``max_coll`` collisions, t_stop, or a stop condition."""
-    row = np.zeros(S.hd.shape[1], dtype=np.int64)
     d = S.x.shape[1]
-    img = np.zeros(d, dtype=np.int64)
-    shv = np.zeros(d)
+    img = S.ibuf[4:4 + d]
     S.istate[IS_STATUS] = ST_COUNT
     tstop = S.fpar[FP_TSTOP]
     max_events = S.fpar[FP_MAX_EVENTS]
@@ -1285,36 +1385,30 @@ def run(S, max_coll):
         if S.istate[IS_NCOLL] >= max_coll:
             S.istate[IS_STATUS] = ST_COUNT
             return
-        if S.istate[IS_HSIZE] == 0:
+        i = S.hp[0]
+        t = S.ev_t[i]
+        if t == np.inf:
             S.istate[IS_STATUS] = ST_EMPTY
             return
-        if S.ht[0] > tstop:
+        if t > tstop:
             S.istate[IS_STATUS] = ST_TIME
             return
-        if S.istate[IS_HSIZE] >= S.ht.shape[0] - 4 * (S.nb_j.shape[1] + 2):
-            _heap_compact(S.ht, S.hd, S.istate, S.cnt)
-            if S.istate[IS_HSIZE] >= S.ht.shape[0] // 2:
-                S.istate[IS_STATUS] = ST_HEAP_FULL
-                return
-        t = _heap_pop(S.ht, S.hd, S.istate, row)
         S.istate[IS_NPOP] += 1
-        i = row[0]
-        j = row[1]
-        if row[3] != S.cnt[i] or (j >= 0 and row[4] != S.cnt[j]):
-            S.istate[IS_NSTALE] += 1
-            continue
         S.fstate[FS_T] = t
-        if row[2] == EV_TRANSFER:
+        typ = S.ev_typ[i]
+        j = S.ev_j[i]
+        if typ == EV_TRANSFER:
             transfer(S, i, t)
-        elif row[2] == EV_RECHECK:
+        elif typ == EV_RECHECK:
             S.istate[IS_NRECHECK] += 1
-            for m in range(d):
-                img[m] = row[5 + m]
-            _shift_into(shv, S.box, S.periodic, img)
-            _schedule_pair(S, i, j, img, shv, t, S.ttrans[i])
+            predict(S, i, -1, t)
+        elif S.ev_cj[i] != S.cnt[j]:
+            # the partner moved differently since: i's own state is unchanged
+            S.istate[IS_NSTALE] += 1
+            predict(S, i, -1, t)
         else:
             for m in range(d):
-                img[m] = row[5 + m]
+                img[m] = S.ev_img[i, m]
             collide(S, i, j, img, t)
         if S.istate[IS_STATUS] != ST_COUNT:
             return

@@ -45,7 +45,8 @@ HORIZON_COLLISION_TIMES = 1.0
 #: The counters of ``MDEngine.totals``, in the order a checkpoint stores them.
 TOTALS_KEYS = ("collisions", "transfers", "checks", "maxiter", "time")
 
-#: Initial capacities; doubled on overflow.
+#: Initial capacities; doubled on overflow.  (The event heap holds one event per
+#: particle; ``heap_cap`` is only kept in checkpoints' ``caps`` for their format.)
 INITIAL_NEIGHBOURS = 24
 HEAP_EVENTS_PER_PARTICLE = 64
 LOG_CAPACITY = 1 << 18
@@ -288,8 +289,11 @@ class MDEngine:
             nb_n=np.zeros(n, dtype=np.int64), ncell=ncell,
             head=np.full(int(np.prod(ncell)), -1, dtype=np.int64),
             nxt=np.full(n, -1, dtype=np.int64), prv=np.full(n, -1, dtype=np.int64),
-            cellof=np.full(n, -1, dtype=np.int64), ht=np.zeros(self.heap_cap),
-            hd=np.zeros((self.heap_cap, 8), dtype=np.int64), fpar=fpar,
+            cellof=np.full(n, -1, dtype=np.int64), ev_t=np.full(n, np.inf),
+            ev_typ=np.zeros(n, dtype=np.int64), ev_j=np.full(n, -1, dtype=np.int64),
+            ev_cj=np.zeros(n, dtype=np.int64), ev_img=np.zeros((n, d), dtype=np.int64),
+            hp=np.arange(n, dtype=np.int64), hpos=np.arange(n, dtype=np.int64), fbuf=np.zeros(K.N_FBUF),
+            ibuf=np.zeros(K.N_IBUF, dtype=np.int64), fpar=fpar,
             fstate=np.zeros(K.N_FSTATE), istate=istate,
             log_i=np.zeros((self.log_cap if self.logging else 1, 2), dtype=np.int64),
             log_f=np.zeros((self.log_cap if self.logging else 1, 1 + d)),
@@ -329,9 +333,6 @@ class MDEngine:
             if st == K.ST_NB_OVERFLOW:
                 self.nb_cap *= 2
                 continue
-            if st == K.ST_HEAP_FULL:
-                self.heap_cap *= 2
-                continue
             break
         if st == K.ST_REGRID:  # cannot happen right after _grid(), kept as a guard
             raise RuntimeError("MDEngine: neighbourhood larger than the cell size at rebuild")
@@ -344,8 +345,6 @@ class MDEngine:
             break
         if st == K.ST_NB_OVERFLOW:
             self.nb_cap *= 2
-        elif st == K.ST_HEAP_FULL:
-            self.heap_cap *= 2
         if self.logging:
             self._drain_log(S)
         t_end = float(S.fstate[K.FS_T])

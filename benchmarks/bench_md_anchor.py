@@ -1,0 +1,180 @@
+"""Side by side: jamcert's generator against the packing-generation C++ code (spheres).
+
+The anchor is VasiliBaranov/packing-generation (public, MIT), built outside this
+repository (``cd _Release && make``).  For each N it runs, in one process of this
+script, the anchor's route from its README — ``-fba`` (force-biased, collision-free
+densification of a Poisson start in a box of nominal density ``--nominal-density``),
+then ``-ls`` (Lubachevsky–Stillinger until its reduced pressure exceeds 10¹²) — and
+jamcert's ``generate_packing`` for mono spheres to the same final pressure, and prints
+a markdown table:
+
+* wall s: the anchor's own "Time:" lines of ``-fba`` plus ``-ls`` (its final
+  "contraction energies" post-processing is excluded); jamcert's compression wall time
+  (``stats["compression_time"]``), and in brackets the whole call with its
+  fixed-density measurement run (contacts and forces, which the anchor does not do);
+* events/particle: the anchor counts every event it processes (20 per particle per
+  step: collisions and its cell/neighbour events); jamcert's events are its heap pops
+  (collisions, transfers, re-predictions), counted only with the profile counters;
+* collisions/particle and collisions/s (jamcert: compression only);
+* φ_J: the final packing fraction (anchor: 1 − "Final Porosity" of ``packing.nfo``);
+* ratio: jamcert's compression wall time over the anchor's.
+
+Without ``--anchor`` only jamcert runs and the anchor's numbers recorded in
+docs/md.md (``RECORDED``) are printed beside it.  ``--others`` adds jamcert's rates for
+binary disks, binary ellipses (α = 2) and ellipsoids 1 : 1.22 : 1.5 (α = 1.5, β = 1/2)
+at a small N.
+
+Run:  PYTHONPATH=src python3 benchmarks/bench_md_anchor.py
+      [--anchor /path/to/PackingGeneration.exe] [--sizes 1000] [--large] [--seeds 1]
+      [--pressure 1e12] [--contraction 1e-2] [--others] [--others-n 200]
+      [--others-pressure 1e6] [--workdir DIR]
+
+``--large`` adds N = 10⁴.  The timings are wall times on whatever the machine is doing:
+compare only rows of one run.
+"""
+
+import argparse
+import math
+import os
+import re
+import subprocess
+import tempfile
+import time
+
+from jamcert.md import generate_packing
+
+#: The anchor's numbers as recorded in docs/md.md (measured by this script with
+#: --anchor; key (N, seed): wall s of -fba + -ls, events, φ_J).  Shared 2-core machine.
+RECORDED = {
+    (1000, 1): {"wall": None, "events": None, "phi": None},
+}
+
+OTHERS = [
+    ("binary disks", dict(dim=2, ratio=1.0, mixture="binary")),
+    ("binary ellipses α = 2", dict(dim=2, ratio=2.0, mixture="binary")),
+    ("ellipsoids 1 : 1.22 : 1.5", dict(dim=3, ratio=1.5, beta=0.5, mixture="mono")),
+]
+
+CONF = """Particles count: {n}
+Packing size: {L!r} {L!r} {L!r}
+Generation start: {start}
+Seed: {seed}
+Steps to write: 1000
+Boundaries mode: 1
+Contraction rate: {rate:g}
+"""
+
+
+def _anchor_stage(exe, folder, option, n, L, seed, rate, start):
+    with open(os.path.join(folder, "generation.conf"), "w") as fh:
+        fh.write(CONF.format(n=n, L=L, start=start, seed=seed, rate=rate))
+    nfo = os.path.join(folder, "packing.nfo")
+    if os.path.exists(nfo):  # the anchor skips folders that have one
+        os.remove(nfo)
+    t0 = time.perf_counter()
+    out = subprocess.run([exe, option], cwd=folder, capture_output=True, text=True,
+                         check=True).stdout
+    wall = time.perf_counter() - t0
+    m = re.search(r"Time: ([0-9.eE+-]+) s, iterations are (\d+)", out)
+    if m is None:
+        raise RuntimeError(f"anchor {option}: no final 'Time: ... s, iterations' line")
+    with open(nfo) as fh:
+        por = float(re.search(r"Final Porosity: ([0-9.eE+-]+)", fh.read()).group(1))
+    pressures = re.findall(r"reduced pressure: ([0-9.eE+-]+)", out)
+    return {"time": float(m.group(1)), "iterations": int(m.group(2)), "wall": wall,
+            "phi": 1.0 - por, "pressure": float(pressures[-1]) if pressures else None}
+
+
+def run_anchor(exe, n, seed, rate, nominal, workdir):
+    """The anchor's -fba then -ls for N mono spheres of diameter 1; its numbers."""
+    L = (n * math.pi / 6.0 / nominal) ** (1.0 / 3.0)
+    folder = tempfile.mkdtemp(prefix=f"anchor_{n}_{seed}_", dir=workdir)
+    fba = _anchor_stage(exe, folder, "-fba", n, L, seed, rate, start=1)
+    ls = _anchor_stage(exe, folder, "-ls", n, L, seed, rate, start=0)
+    events = 20 * n * ls["iterations"]  # LubachevsckyStillingerStep: 20 events per particle
+    return {"wall": fba["time"] + ls["time"], "events": events, "phi": ls["phi"],
+            "pressure": ls["pressure"], "phi_fba": fba["phi"],
+            "wall_process": fba["wall"] + ls["wall"]}
+
+
+def run_jamcert(n, seed, pressure, **kw):
+    kw = dict(kw) or dict(dim=3, ratio=1.0, mixture="mono")
+    dim = kw.pop("dim")
+    t0 = time.perf_counter()
+    _, _, _, st = generate_packing(n, dim, target_pressure=pressure, rng=seed, check=False,
+                                   **kw)
+    wall = time.perf_counter() - t0
+    prof = st["profile"]
+    return {"wall": st["compression_time"], "wall_total": wall,
+            "collisions": st["compression_collisions"], "events": prof.get("heap_pops"),
+            "all_collisions": st["collisions"], "phi": st["phi"],
+            "pressure": st["pressure"], "z": st["z_mean"]}
+
+
+def _row(code, n, seed, r, ratio=""):
+    ev = f"{r['events'] / n:,.0f}" if r.get("events") else "—"
+    coll = f"{r['collisions'] / n:,.0f}" if r.get("collisions") else "—"
+    rate = (f"{r['collisions'] / r['wall']:.3g}" if r.get("collisions")
+            else f"{r['events'] / r['wall']:.3g} (events)" if r.get("events") else "—")
+    wall = f"{r['wall']:.1f}" if r.get("wall") is not None else "—"
+    if r.get("wall_total") is not None:
+        wall += f" ({r['wall_total']:.1f})"
+    phi = f"{r['phi']:.4f}" if r.get("phi") is not None else "—"
+    p = f"{r['pressure']:.2g}" if r.get("pressure") is not None else "—"
+    return f"| {code} | {n} | {seed} | {wall} | {ev} | {coll} | {rate} | {p} | {phi} | {ratio} |"
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--anchor", default=None, help="path to the anchor's PackingGeneration.exe")
+    ap.add_argument("--sizes", type=int, nargs="+", default=[1000])
+    ap.add_argument("--large", action="store_true", help="add N = 10^4")
+    ap.add_argument("--seeds", type=int, nargs="+", default=[1])
+    ap.add_argument("--pressure", type=float, default=1e12)
+    ap.add_argument("--contraction", type=float, default=1e-2,
+                    help="the anchor's contraction rate (-fba and -ls)")
+    ap.add_argument("--nominal-density", type=float, default=0.5,
+                    help="the anchor's box: N spheres of diameter 1 at this density")
+    ap.add_argument("--others", action="store_true")
+    ap.add_argument("--others-n", type=int, default=200)
+    ap.add_argument("--others-pressure", type=float, default=1e6)
+    ap.add_argument("--workdir", default=None)
+    args = ap.parse_args()
+    sizes = list(args.sizes) + ([10000] if args.large and 10000 not in args.sizes else [])
+    generate_packing(20, 3, target_pressure=10.0, rng=0, final_collisions=10)  # JIT warm-up
+    print(f"mono spheres to p = {args.pressure:g}; anchor contraction rate "
+          f"{args.contraction:g}, nominal density {args.nominal_density}; load "
+          f"{os.getloadavg()[0]:.1f}\n")
+    print("| code | N | seed | wall s | events/particle | collisions/particle | "
+          "collisions/s | p | φ_J | jamcert/anchor |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    for n in sizes:
+        for seed in args.seeds:
+            if args.anchor:
+                a = run_anchor(args.anchor, n, seed, args.contraction, args.nominal_density,
+                               args.workdir)
+                src = "anchor"
+            else:
+                a = RECORDED.get((n, seed))
+                src = "anchor (recorded)"
+            j = run_jamcert(n, seed, args.pressure)
+            if a and a.get("wall"):
+                print(_row(src, n, seed, a), flush=True)
+                ratio = f"{j['wall'] / a['wall']:.2f}"
+            else:
+                ratio = "—"
+            print(_row("jamcert", n, seed, j, ratio), flush=True)
+    if args.others:
+        print(f"\njamcert alone, to p = {args.others_pressure:g}, N = {args.others_n}\n")
+        print("| shape | N | seed | wall s | events/particle | collisions/particle | "
+              "collisions/s | p | φ_J | Z̄ |")
+        print("|---|---|---|---|---|---|---|---|---|---|")
+        for name, kw in OTHERS:
+            for seed in args.seeds:
+                j = run_jamcert(args.others_n, seed, args.others_pressure, **kw)
+                z = f"{j['z']:.3f}" if j["z"] is not None else "—"
+                print(_row(name, args.others_n, seed, j, z), flush=True)
+
+
+if __name__ == "__main__":
+    main()
