@@ -8,16 +8,19 @@ then ``-ls`` (Lubachevsky–Stillinger until its reduced pressure exceeds 10¹²
 jamcert's ``generate_packing`` for mono spheres to the same final pressure, and prints
 a markdown table:
 
-* wall s: the anchor's own "Time:" lines of ``-fba`` plus ``-ls`` (its final
-  "contraction energies" post-processing is excluded); jamcert's compression wall time
-  (``stats["compression_time"]``), and in brackets the whole call with its
-  fixed-density measurement run (contacts and forces, which the anchor does not do);
+* CPU s: the anchor's own "Time:" lines of ``-fba`` plus ``-ls`` (``clock()``, CPU
+  seconds; its final "contraction energies" post-processing is excluded); jamcert's
+  CPU seconds (``time.process_time``) of ``generate_packing`` with a measurement run of
+  one collision per particle (the contact network, which the anchor does not build,
+  is left out: the spheres' rows give no Z̄); the ratio is taken on these;
+* wall s: the anchor's two processes as a whole (post-processing included) and
+  jamcert's call: on a shared machine these include waiting for a core;
 * events/particle: the anchor counts every event it processes (20 per particle per
   step: collisions and its cell/neighbour events); jamcert's events are its heap pops
   (collisions, transfers, re-predictions), counted only with the profile counters;
 * collisions/particle and collisions/s (jamcert: compression only);
 * φ_J: the final packing fraction (anchor: 1 − "Final Porosity" of ``packing.nfo``);
-* ratio: jamcert's compression wall time over the anchor's.
+* ratio: jamcert's CPU time over the anchor's.
 
 Without ``--anchor`` only jamcert runs and the anchor's numbers recorded in
 docs/md.md (``RECORDED``) are printed beside it.  ``--others`` adds jamcert's rates for
@@ -46,7 +49,7 @@ from jamcert.md import generate_packing
 #: The anchor's numbers as recorded in docs/md.md (measured by this script with
 #: --anchor; key (N, seed): wall s of -fba + -ls, events, φ_J).  Shared 2-core machine.
 RECORDED = {
-    (1000, 1): {"wall": None, "events": None, "phi": None},
+    (1000, 1): {"cpu": 11.3, "events": 2680 * 1000, "phi": 0.6416, "pressure": 1.1e12},
 }
 
 OTHERS = [
@@ -74,7 +77,7 @@ def _anchor_stage(exe, folder, option, n, L, seed, rate, start):
     t0 = time.perf_counter()
     out = subprocess.run([exe, option], cwd=folder, capture_output=True, text=True,
                          check=True).stdout
-    wall = time.perf_counter() - t0
+    wall = time.perf_counter() - t0  # includes its post-processing
     m = re.search(r"Time: ([0-9.eE+-]+) s, iterations are (\d+)", out)
     if m is None:
         raise RuntimeError(f"anchor {option}: no final 'Time: ... s, iterations' line")
@@ -92,36 +95,36 @@ def run_anchor(exe, n, seed, rate, nominal, workdir):
     fba = _anchor_stage(exe, folder, "-fba", n, L, seed, rate, start=1)
     ls = _anchor_stage(exe, folder, "-ls", n, L, seed, rate, start=0)
     events = 20 * n * ls["iterations"]  # LubachevsckyStillingerStep: 20 events per particle
-    return {"wall": fba["time"] + ls["time"], "events": events, "phi": ls["phi"],
-            "pressure": ls["pressure"], "phi_fba": fba["phi"],
-            "wall_process": fba["wall"] + ls["wall"]}
+    return {"cpu": fba["time"] + ls["time"], "events": events, "phi": ls["phi"],
+            "pressure": ls["pressure"], "phi_fba": fba["phi"], "wall": fba["wall"] + ls["wall"]}
 
 
-def run_jamcert(n, seed, pressure, **kw):
+def run_jamcert(n, seed, pressure, network=False, **kw):
+    """jamcert's generator; without ``network`` the measurement run is 1 collision per
+    particle (so the CPU time is the compression's)."""
     kw = dict(kw) or dict(dim=3, ratio=1.0, mixture="mono")
     dim = kw.pop("dim")
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     _, _, _, st = generate_packing(n, dim, target_pressure=pressure, rng=seed, check=False,
-                                   **kw)
-    wall = time.perf_counter() - t0
+                                   final_collisions=None if network else n, **kw)
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     prof = st["profile"]
-    return {"wall": st["compression_time"], "wall_total": wall,
-            "collisions": st["compression_collisions"], "events": prof.get("heap_pops"),
-            "all_collisions": st["collisions"], "phi": st["phi"],
-            "pressure": st["pressure"], "z": st["z_mean"]}
+    return {"cpu": cpu, "wall": wall, "collisions": st["compression_collisions"],
+            "events": prof.get("heap_pops"), "phi": st["phi"], "pressure": st["pressure"],
+            "pressure_final": st["pressure_final"], "z": st["z_mean"]}
 
 
 def _row(code, n, seed, r, ratio=""):
     ev = f"{r['events'] / n:,.0f}" if r.get("events") else "—"
     coll = f"{r['collisions'] / n:,.0f}" if r.get("collisions") else "—"
-    rate = (f"{r['collisions'] / r['wall']:.3g}" if r.get("collisions")
-            else f"{r['events'] / r['wall']:.3g} (events)" if r.get("events") else "—")
+    rate = (f"{r['collisions'] / r['cpu']:.3g}" if r.get("collisions")
+            else f"{r['events'] / r['cpu']:.3g} (events)" if r.get("events") else "—")
+    cpu = f"{r['cpu']:.1f}" if r.get("cpu") is not None else "—"
     wall = f"{r['wall']:.1f}" if r.get("wall") is not None else "—"
-    if r.get("wall_total") is not None:
-        wall += f" ({r['wall_total']:.1f})"
     phi = f"{r['phi']:.4f}" if r.get("phi") is not None else "—"
     p = f"{r['pressure']:.2g}" if r.get("pressure") is not None else "—"
-    return f"| {code} | {n} | {seed} | {wall} | {ev} | {coll} | {rate} | {p} | {phi} | {ratio} |"
+    return (f"| {code} | {n} | {seed} | {cpu} | {wall} | {ev} | {coll} | {rate} | {p} | {phi} "
+            f"| {ratio} |")
 
 
 def main():
@@ -145,9 +148,9 @@ def main():
     print(f"mono spheres to p = {args.pressure:g}; anchor contraction rate "
           f"{args.contraction:g}, nominal density {args.nominal_density}; load "
           f"{os.getloadavg()[0]:.1f}\n")
-    print("| code | N | seed | wall s | events/particle | collisions/particle | "
-          "collisions/s | p | φ_J | jamcert/anchor |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+    print("| code | N | seed | CPU s | wall s | events/particle | collisions/particle | "
+          "collisions/CPU s | p | φ_J | jamcert/anchor (CPU) |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for n in sizes:
         for seed in args.seeds:
             if args.anchor:
@@ -158,20 +161,20 @@ def main():
                 a = RECORDED.get((n, seed))
                 src = "anchor (recorded)"
             j = run_jamcert(n, seed, args.pressure)
-            if a and a.get("wall"):
+            if a and a.get("cpu"):
                 print(_row(src, n, seed, a), flush=True)
-                ratio = f"{j['wall'] / a['wall']:.2f}"
+                ratio = f"{j['cpu'] / a['cpu']:.2f}"
             else:
                 ratio = "—"
             print(_row("jamcert", n, seed, j, ratio), flush=True)
     if args.others:
         print(f"\njamcert alone, to p = {args.others_pressure:g}, N = {args.others_n}\n")
-        print("| shape | N | seed | wall s | events/particle | collisions/particle | "
-              "collisions/s | p | φ_J | Z̄ |")
-        print("|---|---|---|---|---|---|---|---|---|---|")
+        print("| shape | N | seed | CPU s | wall s | events/particle | collisions/particle | "
+              "collisions/CPU s | p | φ_J | Z̄ |")
+        print("|---|---|---|---|---|---|---|---|---|---|---|")
         for name, kw in OTHERS:
             for seed in args.seeds:
-                j = run_jamcert(args.others_n, seed, args.others_pressure, **kw)
+                j = run_jamcert(args.others_n, seed, args.others_pressure, network=True, **kw)
                 z = f"{j['z']:.3f}" if j["z"] is not None else "—"
                 print(_row(name, args.others_n, seed, j, z), flush=True)
 

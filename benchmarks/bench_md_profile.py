@@ -97,3 +97,7 @@ def main():
         if len(us) == 2:
             print(f"| | | this/vs | | {us['this'][0] / us['vs'][0]:.2f} | "
                   f"{us['this'][1] / us['vs'][1]:.2f} |" + " |" * len(COLUMNS), flush=True)
+
+
+if __name__ == "__main__":
+    main()

@@ -272,3 +272,75 @@ def test_cli_generate_writes_packing(tmp_path, capsys):
     pk = load_packing(out)
     assert pk.n == 30 and pk.contacts is not None and len(pk.contacts) > 30
     assert "phi =" in capsys.readouterr().out
+
+
+def naive_disk_collisions(x, v, a, L, k):
+    """The first k collisions of equal-mass disks in a periodic square box, by brute force.
+
+    At each step every pair and every image within one box is solved exactly for its
+    first contact, the earliest is taken, all disks move there and the pair collides
+    elastically.  Returns the (sorted) pairs and the impulses J = −v_rel·n.
+    """
+    x, v = x.copy(), v.copy()
+    n = x.shape[0]
+    pairs, impulses = [], []
+    shifts = [np.array([p, q]) * L for p in (-1, 0, 1) for q in (-1, 0, 1)]
+    for _ in range(k):
+        best = (np.inf, None, None, None)
+        for i in range(n):
+            for j in range(i + 1, n):
+                for sh in shifts:
+                    r0 = x[j] + sh - x[i]
+                    vr = v[j] - v[i]
+                    b = r0 @ vr
+                    vv = vr @ vr
+                    sig = a[i] + a[j]
+                    disc = b * b - vv * (r0 @ r0 - sig * sig)
+                    if b < 0 and disc > 0:
+                        tau = (-b - np.sqrt(disc)) / vv
+                        if tau < best[0]:
+                            best = (tau, i, j, sh)
+        tau, i, j, sh = best
+        x += v * tau
+        r = x[j] + sh - x[i]
+        nh = r / np.linalg.norm(r)
+        J = -(v[j] - v[i]) @ nh
+        v[i] -= J * nh
+        v[j] += J * nh
+        pairs.append((i, j))
+        impulses.append(J)
+    return pairs, np.array(impulses)
+
+
+def test_event_order_matches_brute_force():
+    """One event per particle (indexed heap, searches cut at the earliest event, stale
+    partners re-predicted) processes exactly the collisions of an all-pairs search."""
+    rng = np.random.default_rng(3)
+    n, L = 12, 12.0
+    x = (np.stack(np.meshgrid(np.arange(4), np.arange(3), indexing="ij"), -1).reshape(-1, 2)
+         * [3.0, 4.0] + 1.5 + rng.uniform(-0.2, 0.2, (n, 2)))  # closest centres 2.6 apart
+    v = rng.normal(size=(n, 2))
+    a = np.where(np.arange(n) % 3 == 0, 1.2, 1.0)
+    e = MDEngine(2, x, np.stack([a, a], 1), np.zeros(n), box=np.eye(2) * L, velocities=v)
+    e.logging = True
+    k = 60
+    res = e.run_cycle(k, g=0.0)
+    li, lf = e.take_log()
+    assert res["collisions"] == k and li.shape[0] == k
+    ref_pairs, ref_J = naive_disk_collisions(x, v, a, L, k)
+    got = [tuple(sorted(p)) for p in li.tolist()]
+    assert got == ref_pairs
+    assert np.allclose(lf[:, 0], ref_J, rtol=1e-6, atol=1e-9)
+
+
+def test_growth_schedule_slows_then_speeds_up_when_locked():
+    k0, kf = G.DEFAULT_GROWTH_RATE, G.DEFAULT_FINAL_GROWTH_RATE
+    assert G.growth_kappa(5.0) == k0  # fluid: fast, no crystallisation
+    assert G.growth_kappa(G.P_SLOW * 4) == pytest.approx(k0 / 2)  # κ0 sqrt(P_SLOW/p)
+    assert G.growth_kappa(G.P_LOCK / 2) == kf  # near jamming: slow (sets φ_J)
+    assert G.growth_kappa(G.P_LOCK * 4) == pytest.approx(2 * kf)  # locked: speeds up
+    assert G.growth_kappa(1e12) == k0  # never faster than the fluid's rate
+    assert G.growth_kappa(1e8, p_lock=np.inf) == kf  # the former schedule
+    ps = np.logspace(0, 12, 200)
+    ks = np.array([G.growth_kappa(p) for p in ps])
+    assert np.all((ks >= kf) & (ks <= k0))

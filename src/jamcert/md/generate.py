@@ -52,6 +52,16 @@ DEFAULT_GROWTH_RATE = 0.03
 DEFAULT_FINAL_GROWTH_RATE = 2e-3
 P_SLOW = 20.0
 
+#: Beyond this pressure the packing is locked in its jamming basin (cages ~ d/p of a
+#: diameter; φ is within ~1e-4 of φ_J) and the growth rate speeds up again as
+#: κ = final · sqrt(p / P_LOCK), up to ``growth_rate``.  Collisions per decade of
+#: pressure scale as 1/κ (LS at constant κ: ≈ 1.9e3 per particle per decade for 500
+#: spheres at κ = 2e-3), while κ ≪ 1 keeps each cage near equilibrium (it shrinks by
+#: κ of its width per collision), so the fast end costs no density.  Measured in
+#: docs/md.md (φ_J and collisions per particle, several seeds).  ``inf``: the old
+#: schedule (κ stays at ``final_growth_rate``).
+P_LOCK = 1e4
+
 #: Collisions per mobile particle of the fixed-density run that measures the contact
 #: network; with contacts colliding ~p times more often than other pairs, a few
 #: hundred per particle separate them cleanly at p ≥ 1e5 and give the weakest contacts
@@ -179,6 +189,22 @@ def reduced_pressure(virial, dim, n_mobile, kT, t):
     return 1.0 + virial / (dim * n_mobile * kT * t)
 
 
+def growth_kappa(p, growth_rate=DEFAULT_GROWTH_RATE, final_growth_rate=DEFAULT_FINAL_GROWTH_RATE,
+                 p_lock=None):
+    """Dimensionless growth rate κ of the schedule at reduced pressure p.
+
+    κ = growth_rate below ``P_SLOW``; max(final, growth_rate sqrt(P_SLOW/p)) up to
+    ``P_LOCK`` (slow: local relaxation sets φ_J there); beyond, min(growth_rate,
+    final sqrt(p/P_LOCK)) (the locked packing is compressed fast to its target).
+    """
+    p_lock = P_LOCK if p_lock is None else p_lock
+    if p < P_SLOW:
+        return growth_rate
+    if p < p_lock:
+        return max(final_growth_rate, growth_rate * np.sqrt(P_SLOW / p))
+    return max(final_growth_rate, min(growth_rate, final_growth_rate * np.sqrt(p / p_lock)))
+
+
 def compress(engine, *, target_pressure=1e6, target_density=None,
              growth_rate=DEFAULT_GROWTH_RATE, final_growth_rate=DEFAULT_FINAL_GROWTH_RATE,
              max_collisions=None, max_cycles=None, max_time=None, progress=False,
@@ -260,8 +286,7 @@ def compress(engine, *, target_pressure=1e6, target_density=None,
                 save_checkpoint(checkpoint, engine, counters(), parameters)
             partial = True
         engine.thermostat(1.0)
-        kappa = growth_rate if p < P_SLOW else max(final_growth_rate,
-                                                    growth_rate * np.sqrt(P_SLOW / p))
+        kappa = growth_kappa(p, growth_rate, final_growth_rate)
         g = kappa / mean_diameter(engine.a)  # v_th = 1 at kT = 1, m = 1
         t_stop = MAX_GROWTH_PER_CYCLE / g
         et0 = engine.temperature()
@@ -396,6 +421,7 @@ def run_parameters(n, dim, *, semiaxes, ratio, beta, mixture, seed, box, target_
         "final_collisions": None if final_collisions is None else int(final_collisions),
         "schedule": {"start_density": START_DENSITY, "collisions_per_cycle": COLLISIONS_PER_CYCLE,
                      "max_growth_per_cycle": MAX_GROWTH_PER_CYCLE, "p_slow": P_SLOW,
+                     "p_lock": P_LOCK,
                      "final_collisions_per_particle": FINAL_COLLISIONS_PER_PARTICLE},
         "code_version": code_version(),
     }
