@@ -47,9 +47,15 @@ import time
 from jamcert.md import generate_packing
 
 #: The anchor's numbers as recorded in docs/md.md (measured by this script with
-#: --anchor; key (N, seed): wall s of -fba + -ls, events, φ_J).  Shared 2-core machine.
+#: --anchor on 2026-12-17; key (N, seed): CPU s of -fba + -ls, wall s of its two
+#: processes, events, φ_J, final pressure).  Shared 2-core machine.
 RECORDED = {
-    (1000, 1): {"cpu": 11.3, "events": 2680 * 1000, "phi": 0.6416, "pressure": 1.1e12},
+    (1000, 1): {"cpu": 13.7, "wall": 26.1, "events": 2680 * 1000, "phi": 0.6416,
+                "pressure": 1.1e12},
+    (1000, 2): {"cpu": 14.4, "wall": 98.8, "events": 2660 * 1000, "phi": 0.6413,
+                "pressure": 1.0e12},
+    (1000, 3): {"cpu": 15.3, "wall": 33.5, "events": 2880 * 1000, "phi": 0.6405,
+                "pressure": 1.1e12},
 }
 
 OTHERS = [

@@ -212,8 +212,14 @@ def test_cli_certify_snap(tmp_path, capsys):
 
 
 def generate_30_disks_snapped(tmp_path):
-    """`jamcert generate 30 ... --snap` (binary disks, p = 1e4, seed 3): the written
-    packing and the forces/stats JSON."""
+    """`jamcert generate 30 ... --snap` (binary disks, p = 1e4, seed 4): the written
+    packing and the forces/stats JSON.
+
+    Seed 4 is a packing of the kind these tests need: 60 contacts, one above the
+    isostatic 59 (2N − 2 + 1), so Newton stalls and the SQP fallback snaps it.  (Found by
+    scanning seeds 1–39 after the 2026-12-17 event-loop change moved the trajectories:
+    29 of 39 stall under Newton, 36 of 39 snap and certify jammed with the default
+    method; the former seed 3 now gives an SQP that finds no jamming point.)"""
     import argparse
 
     from jamcert.io import load_packing
@@ -224,7 +230,7 @@ def generate_30_disks_snapped(tmp_path):
     out = tmp_path / "p.json"
     forces = tmp_path / "f.json"
     args = ap.parse_args(["generate", "30", "--mixture", "binary", "--pressure", "1e4",
-                          "--seed", "3", "-o", str(out), "--quiet", "--snap",
+                          "--seed", "4", "-o", str(out), "--quiet", "--snap",
                           "--forces", str(forces)])
     assert args.handler(args) == 0
     return load_packing(out), json.loads(forces.read_text())
@@ -232,7 +238,7 @@ def generate_30_disks_snapped(tmp_path):
 
 def test_cli_generate_snap_keeps_the_md_state_when_snapping_fails(tmp_path, capsys,
                                                                    monkeypatch):
-    """30 binary disks at p = 1e4 (seed 3) give an overconstrained network: Newton
+    """30 binary disks at p = 1e4 (seed 4) give an overconstrained network: Newton
     stalls (the SQP fallback of method="auto" would snap it, so it is switched off here),
     and `generate --snap` still writes the (expensive) MD result."""
     import jamcert.snap
