@@ -139,7 +139,9 @@ def test_jamcert_warmup_caches_every_stage_and_generate_then_compiles_nothing(tm
     for command, rigorous in [("certify", True), ("generate", False)]:
         for module, function in W.sentinel_kernels(command, rigorous=rigorous):
             assert W.cached(module, function), (module, function)
-    assert sum(len(v) for v in W.cached_kernels().values()) >= 100
+    # many kernels, not a handful (88 on 2026-12-17: the MD's ~30 hot helpers are inlined
+    # into its event loop, so they have no cache files of their own)
+    assert sum(len(v) for v in W.cached_kernels().values()) >= 80
     out = tmp_path / "g.json"
     generate = ["generate", "8", "--dim", "3", "--ratio", "1.3", "--pressure", "1e3", "--quiet",
                 "-o", str(out)]
