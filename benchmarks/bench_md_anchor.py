@@ -56,6 +56,8 @@ RECORDED = {
                 "pressure": 1.0e12},
     (1000, 3): {"cpu": 15.3, "wall": 33.5, "events": 2880 * 1000, "phi": 0.6405,
                 "pressure": 1.1e12},
+    (10000, 1): {"cpu": 286.4, "wall": 959.4, "events": 2740 * 10000, "phi": 0.6405,
+                 "pressure": 1.2e12},
 }
 
 OTHERS = [
