@@ -347,13 +347,15 @@ def test_fig5_by_md_example_snaps_and_proves():
 
 
 def test_cli_generate_snap_writes_the_snapped_packing(tmp_path, capsys):
-    """The same 30 disks with the default method: the SQP fallback drops the spurious
-    contact, and the written packing touches exactly and certifies with defaults."""
+    """The same 30 disks with the default method (for disks the LP chain first): the
+    spurious contact is dropped, and the written packing touches exactly and certifies with
+    defaults.  A vertex of the LP may leave a touching contact unloaded: forces ≥ 0."""
     pk, data = generate_30_disks_snapped(tmp_path)
     assert "snapped (" in capsys.readouterr().out
     assert np.abs(exact_zeta(pk)).max() <= 1e-13
     assert data["stats"]["snap"]["zeta_after"] <= 1e-13
-    assert len(data["forces"]) == len(pk.contacts) and min(data["forces"]) > 0
+    assert len(data["forces"]) == len(pk.contacts)
+    assert min(data["forces"]) >= -1e-12 * max(data["forces"]) and np.mean(data["forces"]) > 0
     assert certify(pk).verdict == "jammed"
 
 

@@ -530,8 +530,13 @@ LP_DONE_DT = 1e-9
 #: of failing Newton steps).
 LP_DONE_SLOPE = 1e-4
 
+#: The chain also tries the polish after LP_REPOLISH_LPS LPs in a row that each predict
+#: a gain below this (a creep): 40 MD ellipses with a spurious listed contact crept by
+#: 2e-8 per LP for 140 LPs, the curvature taking back what the linear model promised.
+LP_CREEP_DT = 1e-7
+
 #: LPs between two polish attempts after a failed one (each costs a few KKT
-#: factorisations).
+#: factorisations), and LPs of a creep before one.
 LP_REPOLISH_LPS = 4
 
 #: ℓ grows by LP_FAST_GROWTH (instead of 2) after a step at the boundary whose gain kept

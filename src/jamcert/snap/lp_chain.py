@@ -53,6 +53,7 @@ from ..tolerances import (
     LP_ACCEPT_RATIO,
     LP_ACTIVE,
     LP_CLIMB_LPS,
+    LP_CREEP_DT,
     LP_DELTA0_FACTOR,
     LP_DONE_DT,
     LP_DONE_SLOPE,
@@ -304,7 +305,7 @@ def lp_chain(packing: Packing, proposed, grow, tol: float, max_iter: int, amin: 
     ell = min(LP_DELTA0_FACTOR * zmax, SNAP_MAX_STEP)
     total = np.zeros((packing.n, local_width(d)))
     log_scale = 0.0
-    history, polish_error, was_small, climb, retry_at = [], None, False, 0, 0
+    history, polish_error, was_small, climb, retry_at, creep = [], None, False, 0, 0, 0
     if float(np.abs(allnet.zeta[listed]).max(initial=0.0)) <= POLISH_ZETA:
         # the proposed contacts touch already: the packing sits at (or within rounding of)
         # the jamming point of that network, where the LP gains nothing at first order and
@@ -368,7 +369,11 @@ def lp_chain(packing: Packing, proposed, grow, tol: float, max_iter: int, amin: 
         # LP resolves (its feasibility tolerance; it then "gains" up to ℓ from rounding)
         floor = ell <= LP_DONE_DT
         small = abs(dt) <= LP_DONE_DT and (abs(dt) <= LP_DONE_SLOPE * ell or floor)
-        if small and (was_small or floor) and it >= retry_at:
+        # a creep: the LP keeps predicting small gains that the curvature it does not see
+        # takes back (hypostatic ellipses near their jamming point: 2e-8 per LP for 140
+        # LPs); Newton, with the Hessian, may finish from there
+        creep = creep + 1 if abs(dt) <= LP_CREEP_DT else 0
+        if ((small and (was_small or floor)) or creep >= LP_REPOLISH_LPS) and it >= retry_at:
             try:
                 out, contacts = _polish(current, dict(zip(keys, y, strict=True)),
                                         partial(_plain_multipliers, current, dof, unit, grow,
