@@ -237,33 +237,30 @@ def _plain_multipliers(current, dof, unit, grow, allnet, keep, ell):
     return {} if plain is None else dict(zip([keys[k] for k in sel], plain[2], strict=True))
 
 
-def _polish(current, multipliers, plain, grow, tol, max_iter, amin):
+def _polish(current, multipliers, plain, grow, tol, max_iter, amin, degenerate_ok):
     """Newton polish at the end of the chain; (NewtonRounds, contacts).
 
     Three starts, in order: the active pairs and multipliers of the penalised LP (a
     self-stress up to ‖A y‖ ~ the penalty; several self-stresses mixed, which the
     shrunk `ellipsoid_among_six` needs); those of the plain LP (``plain()``: a vertex,
     exact); those with the least-squares stress, a singular optimality system then being
-    a degenerate optimum (``degenerate_ok``: the LP found no first-order gain at a trust
-    radius far above the gaps).  Measured: at the end of the packing-generation chain
+    a degenerate optimum if ``degenerate_ok`` (only when the LP found no first-order gain
+    at a trust radius far above the gaps).  Measured: at the end of the packing-generation chain
     the first two met a singular system.
     """
     contacts = _active(multipliers)
-    try:
-        return newton_rounds(current, contacts, np.array([multipliers[k] for k in contacts]),
-                             grow, tol, max_iter, amin), contacts
-    except SnapError:
-        pass
-    exact = plain()
-    if exact:
-        contacts = _active(exact)
+    for start in (lambda: multipliers, plain):
+        found = start()
+        if not found:
+            continue
+        contacts = _active(found)
         try:
-            return newton_rounds(current, contacts, np.array([exact[k] for k in contacts]),
+            return newton_rounds(current, contacts, np.array([found[k] for k in contacts]),
                                  grow, tol, max_iter, amin), contacts
         except SnapError:
             pass
     return newton_rounds(current, contacts, None, grow, tol, max_iter, amin,
-                         degenerate_ok=True), contacts
+                         degenerate_ok=degenerate_ok), contacts
 
 
 def lp_chain(packing: Packing, proposed, grow, tol: float, max_iter: int, amin: float,
@@ -305,7 +302,8 @@ def lp_chain(packing: Packing, proposed, grow, tol: float, max_iter: int, amin: 
     ell = min(LP_DELTA0_FACTOR * zmax, SNAP_MAX_STEP)
     total = np.zeros((packing.n, local_width(d)))
     log_scale = 0.0
-    history, polish_error, was_small, climb, retry_at, creep = [], None, False, 0, 0, 0
+    history, polish_error, was_small, climb, creep = [], None, False, 0, 0
+    retry_at = [0, 0]  # the next LP at which a polish may be tried: at the end, in a creep
     if float(np.abs(allnet.zeta[listed]).max(initial=0.0)) <= POLISH_ZETA:
         # the proposed contacts touch already: the packing sits at (or within rounding of)
         # the jamming point of that network, where the LP gains nothing at first order and
@@ -373,15 +371,22 @@ def lp_chain(packing: Packing, proposed, grow, tol: float, max_iter: int, amin: 
         # takes back (hypostatic ellipses near their jamming point: 2e-8 per LP for 140
         # LPs); Newton, with the Hessian, may finish from there
         creep = creep + 1 if abs(dt) <= LP_CREEP_DT else 0
-        if ((small and (was_small or floor)) or creep >= LP_REPOLISH_LPS) and it >= retry_at:
+        done = small and (was_small or floor)
+        # a creep's failed attempt must not hold back the attempt at the chain's end
+        due = it >= retry_at[0] if done else (creep >= LP_REPOLISH_LPS and it >= retry_at[1])
+        if due:
             try:
+                # a degenerate optimum only where the LP gains nothing: during a creep it
+                # still gains, and the Gauss–Newton fallback would close the gaps of a
+                # packing that can still grow (measured: `inconclusive` on the
+                # packing-generation file)
                 out, contacts = _polish(current, dict(zip(keys, y, strict=True)),
                                         partial(_plain_multipliers, current, dof, unit, grow,
                                                 allnet, keep, ell),
-                                        grow, tol, max_iter, amin)
+                                        grow, tol, max_iter, amin, degenerate_ok=done)
             except SnapError as exc:  # not yet close enough: go on
                 polish_error = str(exc)
-                retry_at = it + LP_REPOLISH_LPS
+                retry_at[0 if done else 1] = it + LP_REPOLISH_LPS
             else:
                 return ChainResult(out, total, log_scale, it + 1, history, contacts)
         if not accept and ell < LP_MIN_DELTA:
