@@ -44,10 +44,10 @@ def _assert_snapped(res):
     return _assert_touching(res.packing)
 
 
-def _assert_touching(packing):
+def _assert_touching(packing, listed_tol=1e-13):
     z = naive_zetas(packing)
     listed = {naive_canonical(i, j, n) for i, j, n in packing.contacts}
-    assert max(abs(z[k]) for k in listed) <= 1e-13
+    assert max(abs(z[k]) for k in listed) <= listed_tol
     assert min(z.values()) >= -1e-13
     return z
 
@@ -254,4 +254,7 @@ def test_packing_generation_file_certifies_jammed_from_the_cli(tmp_path, capsys)
     assert snap["ok"] and snap["method"] == "lp" and snap["proposal"]["proposed"] > 1000
     from jamcert.io import read_packing
 
-    _assert_touching(read_packing(snapped).packing)
+    # the solved contacts touch to 1e-13; pairs that joined the list afterwards touch at
+    # the certifier's default contact_tol (docs/snap.md)
+    assert snap["zeta_after"] <= 1e-13
+    _assert_touching(read_packing(snapped).packing, listed_tol=1e-9)
