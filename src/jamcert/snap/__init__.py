@@ -90,8 +90,8 @@ class SnapResult:
     sqp_iterations : int
         QPs solved (0 for Newton); ``iterations`` then counts the Newton polish.
     newton_error : str or None
-        With ``method="auto"``, why the methods tried before failed (Newton; then the
-        LP chain, when the SQP produced the result).
+        With ``method="auto"``, why the methods tried before the one in ``method``
+        failed, each named.
     lp_iterations : int
         LPs solved by the LP chain (0 otherwise); ``iterations`` then counts the polish.
     proposal : dict or None
@@ -166,7 +166,8 @@ def snap_to_contact(packing: Packing, *, contacts=None, forces=None, tol: float 
         holds exactly; the contact list may then differ from the input one
         (``dropped``/``added``).  ``"auto"`` (default): Newton; when it raises
         :class:`SnapError`, the LP chain from the input packing, and when that fails
-        too, the SQP; on a packing without contacts, ``"lp"``.  ``"lp"``: chained
+        too, the SQP (disks and spheres: the LP chain first); on a packing without
+        contacts, the LP chain, then Newton and the SQP on the proposed contacts.  ``"lp"``: chained
         sparse LPs (CALiPPSO; max δt s.t.
         ζ_p + ∇ζ_pᵀ δQ + c_p δt ≥ 0 over every near pair, in a trust region), each step
         moved with the exact ζ and restored overlap-free, then the Newton polish on the
