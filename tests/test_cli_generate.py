@@ -228,7 +228,9 @@ def test_signal_in_a_subprocess_checkpoints_and_resumes_bit_for_bit(tmp_path, re
     proc = subprocess.Popen(cmd, env=env, stderr=subprocess.PIPE, stdout=subprocess.PIPE,
                             text=True)
     proc.stderr.read(4)  # "[md]": the first progress line, the compression is running
-    time.sleep(random.uniform(0.0, 0.5))  # a random collision
+    # a random collision: the run of 40 disks now compresses in ~0.4 s (issue 12), and a
+    # signal after its compression, in the measurement run, is not yet checkpointed
+    time.sleep(random.uniform(0.0, 0.1))
     proc.send_signal(sig)
     stdout, stderr = proc.communicate(timeout=120)
     if proc.returncode == 0:
