@@ -696,3 +696,14 @@ BLOCK_EIG_RTOL = 1e-10
 
 #: ... or after this many block steps (each p sparse triangular solves and a QR of N × p).
 BLOCK_EIG_MAX_ITER = 60
+
+# ──── Exports and second opinions (jamcert.export, docs/exports.md) ──────────
+
+#: An export lays a certificate's contacts on a packing; a contact open by more than this
+#: (|ζ|) there means the certificate is of another packing (typically the snapped one of
+#: ``certify --snap``).  Canonical scenes have |ζ| ~ 1e-15, and a snap leaves ~1e-13.
+EXPORT_CONTACT_MISMATCH = 1e-6
+
+#: ... or by more than this many times the largest |ζ| the certificate itself saw
+#: (``checks.contact_zeta_max``), for packings certified with a large ``contact_tol``.
+EXPORT_MISMATCH_FACTOR = 10.0

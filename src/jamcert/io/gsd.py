@@ -205,12 +205,16 @@ def _encoded_strings(words):
     return np.array(words, dtype=np.dtype((bytes, wid))).view(np.int8).reshape(len(words), wid)
 
 
-def write_gsd(packing: Packing, path, *, metadata=None, extra=None) -> None:
+def write_gsd(packing: Packing, path, *, metadata=None, extra=None, chunks=None) -> None:
     """Write ``packing`` atomically as a one-frame GSD file in double precision.
 
     One type per distinct semiaxes (``Sphere`` when they are equal, else ``Ellipsoid``; a
     2D ellipse gets c = min(a, b)).  A packing without a box is written in `enclosing_box`
     with ``log/jamcert/periodic`` = 0.  ``metadata`` and ``extra`` are not stored.
+
+    ``chunks`` (name → array) are further chunks of the frame, written as given after the
+    packing's: the exports' contact network (``bonds/…``) and per-particle logs
+    (``log/particles/…``, docs/exports.md).  A name the packing's chunks use is refused.
 
     Raises
     ------
@@ -219,6 +223,12 @@ def write_gsd(packing: Packing, path, *, metadata=None, extra=None) -> None:
     """
     fl_mod = require("gsd.fl", "gsd", "writing GSD files")
     d, n = packing.dim, packing.n
+    taken = {"configuration/step", "configuration/dimensions", "configuration/box", "particles/N",
+             "particles/types", "particles/typeid", "particles/type_shapes", "particles/position",
+             "particles/orientation", "log/" + _PERIODIC, "log/" + _FROZEN}
+    clash = sorted(taken & set(chunks or {}))
+    if clash:
+        raise ValueError(f"write_gsd: chunks: {', '.join(clash)} are written from the packing")
     if packing.periodic:
         lx, ly, lz, xy, xz, yz = triclinic_parameters(packing.box, "GSD")
         box6 = [lx, ly, lz if d == 3 else 0.0, xy / ly, xz / lz if d == 3 else 0.0,
@@ -254,4 +264,6 @@ def write_gsd(packing: Packing, path, *, metadata=None, extra=None) -> None:
             fl.write_chunk("particles/orientation", np.ascontiguousarray(ori, dtype=np.float64))
             fl.write_chunk("log/" + _PERIODIC, np.array([int(packing.periodic)], dtype=np.uint8))
             fl.write_chunk("log/" + _FROZEN, packing.frozen.astype(np.uint8))
+            for name, value in (chunks or {}).items():
+                fl.write_chunk(name, value)
             fl.end_frame()

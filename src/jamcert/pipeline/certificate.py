@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import json
+import os
 from dataclasses import dataclass, field
 from decimal import ROUND_CEILING, ROUND_FLOOR, Decimal
 
 import numpy as np
 
+from ..errors import InvalidPackingError
 from ..io import atomic_write, json_ready
 from ..tolerances import BOUND_DIGITS, NEAR_PAIR_SUGGEST_FACTOR, OPEN_CONTACT_HINT
 
@@ -131,6 +133,55 @@ class Certificate:
                     "max_eig_HV", "rattlers", "rigorous", "timings", "checks"):
             out[key] = json_ready(getattr(self, key))
         return out
+
+    @classmethod
+    def from_dict(cls, data, source="certificate") -> Certificate:
+        """The certificate of a JSON dict written by `to_dict` (``details`` stays empty).
+
+        Raises
+        ------
+        InvalidPackingError
+            Not a ``jamcert.certificate`` of a known version, or a missing field; the
+            message names ``source`` and the field.
+        """
+        if not isinstance(data, dict) or data.get("format") != FORMAT:
+            got = data.get("format") if isinstance(data, dict) else type(data).__name__
+            raise InvalidPackingError(f"{source}: format: not a {FORMAT!r} file (got {got!r})")
+        if data.get("version") != VERSION:
+            raise InvalidPackingError(f"{source}: version: {FORMAT} version {VERSION} is read "
+                                      f"(got {data.get('version')!r})")
+        need = ("verdict", "order", "evidence", "reason", "n_particles", "n_dof", "n_contacts",
+                "contacts", "rattlers")
+        missing = [k for k in need if k not in data]
+        if missing:
+            raise InvalidPackingError(f"{source}: missing field(s) {', '.join(missing)}")
+        f = data.get("self_stress")
+        motion = data.get("unjamming_motion")
+        try:
+            return cls(
+                verdict=data["verdict"], order=data["order"], evidence=data["evidence"],
+                reason=data["reason"], n_particles=int(data["n_particles"]), n_dof=int(data["n_dof"]),
+                n_contacts=int(data["n_contacts"]), n_stresses=data.get("n_stresses"),
+                n_floppy=data.get("n_floppy"), contacts=list(data["contacts"]),
+                self_stress=None if f is None else np.asarray(f, dtype=float),
+                unjamming_motion=None if motion is None else
+                {k: np.asarray(v, dtype=float) for k, v in motion.items()},
+                max_eig_HV=data.get("max_eig_HV"), rattlers=[int(i) for i in data["rattlers"]],
+                rigorous=data.get("rigorous"), timings=dict(data.get("timings") or {}),
+                checks=dict(data.get("checks") or {}))
+        except (TypeError, ValueError) as exc:
+            raise InvalidPackingError(f"{source}: {exc}") from None
+
+    @classmethod
+    def load(cls, path) -> Certificate:
+        """Read a certificate JSON file (`save`, ``jamcert certify -o``)."""
+        path = os.fspath(path)
+        with open(path, encoding="utf-8") as fh:
+            try:
+                data = json.load(fh)
+            except json.JSONDecodeError as exc:
+                raise InvalidPackingError(f"{path}: not JSON ({exc})") from None
+        return cls.from_dict(data, path)
 
     def to_json(self, indent=1) -> str:
         return json.dumps(self.to_dict(), indent=indent)
