@@ -104,6 +104,8 @@ def build_parser():
     v.add_argument("--format-out", choices=_format_names(), default=None, metavar="G",
                    help="the output's format, when its extension does not say")
 
+    _add_export_parsers(sub, debug)
+
     sub.add_parser("scenes", parents=[debug], help="list the built-in scenes",
                    description="List the built-in scenes with their expected verdicts.")
     from .md.cli import add_generate_parser
@@ -113,6 +115,111 @@ def build_parser():
         added.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
                            help="show the traceback of an internal failure")
     return ap
+
+
+# ──── export and second-opinion (jamcert.export, docs/exports.md) ─────────────
+
+def _add_export_parsers(sub, debug):
+    """``jamcert export`` and ``jamcert second-opinion``."""
+    e = sub.add_parser("export", parents=[debug], help="write a certificate with its packing for other tools",
+                       description="Write the analysis of a packing (contacts with forces, normals and "
+                       "points; contact numbers, rattlers; floppy modes, unjamming motion) as CSV, NPZ, "
+                       "GraphML, VTK .vtp (ParaView) or GSD with bonds (OVITO), by extension "
+                       "(docs/exports.md).")
+    src = e.add_mutually_exclusive_group(required=True)
+    src.add_argument("file", nargs="?", help="the packing file (any format of docs/formats.md)")
+    src.add_argument("--scene", help="a built-in scene (see `jamcert scenes`)")
+    _add_read_options(e, "--format")
+    e.add_argument("--certificate", metavar="C.json",
+                   help="the certificate of this packing (jamcert certify -o); default: certify it now "
+                        "with the default options")
+    e.add_argument("-o", "--output", action="append", required=True, metavar="OUT",
+                   help="a file to write, repeatable: .csv / .contacts.csv, .particles.csv, .modes.csv, "
+                        ".npz, .graphml, .vtp, .gsd")
+    e.set_defaults(handler=_cmd_export)
+    s = sub.add_parser("second-opinion", parents=[debug], help="check another code's contact forces",
+                       description="Read contact forces from another code (a LAMMPS local dump of "
+                       "compute pair/local, or a CSV of i, j, [image,] f), match them to jamcert's "
+                       "contacts and report |A f|/(|A| |f|), the unmatched pairs and the agreement "
+                       "with jamcert's self-stress (docs/exports.md).")
+    s.add_argument("file", metavar="PACKING", help="the packing file")
+    s.add_argument("forces", metavar="FORCES", help="the forces: a LAMMPS local dump, or a .csv")
+    _add_read_options(s, "--format")
+    s.add_argument("--certificate", metavar="C.json", help="jamcert's certificate of the packing; default: "
+                   "certify it now")
+    s.add_argument("--forces-format", choices=("lammps", "csv"), default=None,
+                   help="default: csv for .csv files, else lammps")
+    s.add_argument("--columns", default=None, metavar="i=NAME,j=NAME,f=NAME",
+                   help="the columns of i, j and f (default for LAMMPS: patom1/c_1[1], patom2/c_1[2], "
+                        "force/c_2[1]; for CSV: i, j, f or force)")
+    s.add_argument("--id-offset", type=int, default=None, metavar="K",
+                   help="particle index = ID - K (default: 1 for LAMMPS, 0 for CSV)")
+    s.add_argument("--forces-frame", type=int, default=None, metavar="K",
+                   help="the frame of a LAMMPS dump (default: the last)")
+    s.add_argument("--scaling", choices=("normal", "pw"), default=None,
+                   help="normal: Euclidean normal forces (default for LAMMPS); pw: jamcert's PW scaling "
+                        "(default for CSV)")
+    s.add_argument("--json", action="store_true", help="print the comparison as JSON")
+    s.set_defaults(handler=_cmd_second_opinion, scene=None)
+
+
+def _certificate_for(args, packing):
+    """The certificate named by --certificate, else one computed now (printed as a note)."""
+    from .pipeline.certificate import Certificate
+
+    if args.certificate:
+        return Certificate.load(args.certificate)
+    from .pipeline.certify import certify
+
+    cert = certify(packing)
+    print(f"certified: {cert.verdict}" + (f" (order {cert.order})" if cert.order else "")
+          + " with the default options (--certificate reads a saved one)", file=sys.stderr)
+    return cert
+
+
+def _cmd_export(args):
+    from .export import analysis_tables, export_analysis, export_kind
+
+    kinds = [export_kind(path) for path in args.output]
+    for path in args.output:
+        _check_output("--output", path, tuple(e for x in _export_exts() for e in x))
+    packing = _load(args)[0]
+    cert = _certificate_for(args, packing)
+    floppy = any(ex.name == "npz" or which == "modes" for ex, which in kinds)
+    analysis = analysis_tables(packing, cert, floppy=floppy, source=args.certificate or "certificate")
+    for path in args.output:
+        print(f"{path}: {export_analysis(analysis, path)}, {analysis.m} contacts, {packing.n} particles")
+    return EXIT_OK
+
+
+def _export_exts():
+    from .export import EXPORTS
+
+    return [ex.extensions for ex in EXPORTS.values()]
+
+
+def _cmd_second_opinion(args):
+    import json
+
+    from .export import read_forces, second_opinion
+
+    columns = None
+    if args.columns:
+        try:
+            columns = dict(item.split("=", 1) for item in args.columns.split(","))
+        except ValueError:
+            raise _bad("--columns", "must be i=NAME,j=NAME,f=NAME", args.columns) from None
+    packing = _load(args)[0]
+    other = read_forces(args.forces, format=args.forces_format, columns=columns, id_offset=args.id_offset,
+                        frame=args.forces_frame, scaling=args.scaling)
+    result = second_opinion(packing, other, _certificate_for(args, packing))
+    if args.json:
+        from .io import json_ready
+
+        print(json.dumps(json_ready(result.as_dict()), indent=1))
+    else:
+        print(result.report())
+    return EXIT_OK
 
 
 def _format_names():

@@ -6,7 +6,8 @@ The forces come from
 * a LAMMPS *local* dump (``dump local``) of ``compute property/local patom1 patom2`` and
   ``compute pair/local force``: ``ITEM: ENTRIES`` names the columns (``c_1[1] c_1[2]
   c_2[1]``, or ``patom1 patom2 force`` after ``dump_modify colname``); the columns of i, j
-  and f are found by name (`LAMMPS_DEFAULT_COLUMNS`) or given; atom IDs are 1-based;
+  and f are given (``columns={"i": "c_1[1]", "j": "c_1[2]", "f": "c_2[2]"}``) or found by
+  the names of `LAMMPS_DEFAULT_COLUMNS`; atom IDs are 1-based;
 * a CSV with a header naming ``i, j, f`` (or ``force``) and, optionally, the periodic
   image as ``image_x, image_y[, image_z]`` or one ``image`` cell of d integers —
   jamcert's own contact table (``.contacts.csv``) reads back as is.
@@ -35,7 +36,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import InvalidPackingError
-from ..geometry.contacts import canonical_pairs, candidate_pairs, pair_geometry
+from ..geometry.contacts import candidate_pairs, canonical_pairs, pair_geometry
 from ..packing import Packing
 from ..rigidity.spectral import null_spaces, sigma_max_estimate
 from ..tolerances import DENSE_DOF_LIMIT
@@ -44,10 +45,10 @@ from .tables import backbone_system, certificate_network, certificate_unit, netw
 __all__ = ["LAMMPS_DEFAULT_COLUMNS", "OtherForces", "SecondOpinion", "read_force_csv",
            "read_lammps_local", "read_forces", "second_opinion"]
 
-#: Column names tried, in order, for i, j and f of a LAMMPS local dump: the names
-#: ``dump_modify colname`` gives them, else the usual compute layout.
-LAMMPS_DEFAULT_COLUMNS = {"i": ("patom1", "c_1[1]"), "j": ("patom2", "c_1[2]"),
-                          "f": ("force", "c_2[1]", "c_2")}
+#: Column names found without a mapping in a LAMMPS local dump: the names ``dump_modify
+#: colname`` gives them.  Compute columns (``c_1[1]``, ``c_2[2]``) are never guessed: which
+#: of ``compute pair/local dist eng force`` is the force depends on the compute's keywords.
+LAMMPS_DEFAULT_COLUMNS = {"i": ("patom1",), "j": ("patom2",), "f": ("force",)}
 
 SCALINGS = ("normal", "pw")
 
@@ -94,7 +95,7 @@ def _column(names, header, wanted, given, where):
                               "(--columns)")
 
 
-def _index(text, offset, where, n=None):
+def _index(text, offset, where):
     try:
         v = float(text)
     except ValueError:
@@ -102,9 +103,8 @@ def _index(text, offset, where, n=None):
     if v != int(v):
         raise InvalidPackingError(f"{where}: {text!r} is not an integer ID")
     k = int(v) - offset
-    if k < 0 or (n is not None and k >= n):
-        raise InvalidPackingError(f"{where}: ID {text} is particle {k}, outside 0..{'' if n is None else n - 1}"
-                                  f" (id_offset {offset})")
+    if k < 0:  # beyond the packing: checked by `second_opinion`, which knows its size
+        raise InvalidPackingError(f"{where}: ID {text} is particle {k} < 0 (id_offset {offset})")
     return k
 
 
@@ -274,8 +274,8 @@ class SecondOpinion:
     missing : list of dict
         jamcert contacts the other list lacks: ``pair`` [i, j, image], ``force`` (jamcert's).
     extra : list of dict
-        Other pairs that are no jamcert contact: ``pair``, ``force``, ``zeta`` (smallest over
-        the images when the list gives none; None: not even near), ``rattler`` (touches a
+        Other pairs that are no jamcert contact: ``pair``, ``force``, ``zeta`` (in a periodic
+        box without the image: the smallest over the near images; None: not even near), ``rattler`` (touches a
         rattler or frozen particle), ``where`` (file and line).
     duplicates : int
         Entries of the other list for a pair already listed (their forces are averaged).
@@ -363,15 +363,28 @@ def _keys(i, j, image, d):
     return [(int(a), int(b), tuple(n.tolist())) for a, b, n in zip(ci, cj, cn, strict=True)]
 
 
-def _near_zeta(packing, pairs):
-    """Smallest ζ over the candidate images of each (i, j) (None: no candidate)."""
-    ci, cj, cn = candidate_pairs(packing)
-    zeta = pair_geometry(packing, ci, cj, cn)[0] if ci.size else np.zeros(0)
-    best = {}
-    for a, b, n, z in zip(np.minimum(ci, cj), np.maximum(ci, cj), cn, zeta, strict=True):
-        for key in ((int(a), int(b), None), (int(a), int(b), tuple(n.tolist()))):
-            best[key] = min(best.get(key, np.inf), float(z))
-    return [best.get(p) for p in pairs]
+def _pair_zeta(packing, pairs):
+    """ζ of each pair (i, j, image): directly when the image is known (or there is no box),
+    else the smallest over the candidate images (None: not even a candidate pair)."""
+    d = packing.dim
+    direct = [k for k, (_a, _b, img) in enumerate(pairs) if img is not None or not packing.periodic]
+    out = [None] * len(pairs)
+    if direct:
+        i = np.array([pairs[k][0] for k in direct])
+        j = np.array([pairs[k][1] for k in direct])
+        img = np.array([pairs[k][2] or (0,) * d for k in direct]).reshape(-1, d)
+        for k, z in zip(direct, pair_geometry(packing, i, j, img)[0], strict=True):
+            out[k] = float(z)
+    rest = [k for k in range(len(pairs)) if out[k] is None and k not in direct]
+    if rest:
+        ci, cj, cn = candidate_pairs(packing)
+        zeta = pair_geometry(packing, ci, cj, cn)[0] if ci.size else np.zeros(0)
+        best = {}
+        for a, b, z in zip(np.minimum(ci, cj), np.maximum(ci, cj), zeta, strict=True):
+            best[(int(a), int(b))] = min(best.get((int(a), int(b)), np.inf), float(z))
+        for k in rest:
+            out[k] = best.get(pairs[k][:2])
+    return out
 
 
 def second_opinion(packing: Packing, other: OtherForces, certificate=None) -> SecondOpinion:
@@ -429,7 +442,8 @@ def second_opinion(packing: Packing, other: OtherForces, certificate=None) -> Se
             raise InvalidPackingError(f"{other.where[first[key]]}: pair ({key[0]}, {key[1]}) touches at "
                                       f"{len(hit)} periodic images; the list must give the image")
         f[hit[0]], got[hit[0]] = float(np.mean(vals)), True
-    system, _unit = backbone_system(packing, net, certificate.rattlers, certificate_unit(packing, certificate))
+    unit = certificate_unit(packing, certificate)
+    system, _unit = backbone_system(packing, net, certificate.rattlers, unit)
     notes = []
     if other.scaling == "normal":
         # f_c = F_c / ‖∇_{r_i} ζ_c‖: the generalised force of a normal force F_c is F_c ∇ζ_c / ‖∇_{r_i} ζ_c‖
@@ -461,10 +475,11 @@ def second_opinion(packing: Packing, other: OtherForces, certificate=None) -> Se
         distance = float(np.linalg.norm(f - S @ (S.T @ f)) / nf)
     missing = [{"pair": [int(net.i[c]), int(net.j[c]), net.image[c].tolist()],
                 "force": None if jf is None else float(jf[c])} for c in np.flatnonzero(~got)]
-    zetas = _near_zeta(packing, extra_keys)
+    zetas = _pair_zeta(packing, extra_keys)
     stuck = packing.frozen.copy()
     stuck[np.asarray(certificate.rattlers, dtype=np.int64)] = True
-    extra = [{"pair": [a, b, None if img is None else list(img)], "force": float(np.mean(values[(a, b, img)])),
+    extra = [{"pair": [a, b, None if img is None else list(img)],
+              "force": float(np.mean(values[(a, b, img)])),
               "zeta": z, "rattler": bool(stuck[a] or stuck[b]), "where": other.where[first[(a, b, img)]]}
              for (a, b, img), z in zip(extra_keys, zetas, strict=True)]
     if missing and jf is None:

@@ -245,6 +245,7 @@ def network_forces(net, cert, packing, source="certificate"):
         raise InvalidPackingError(f"{source}: self_stress: {force.shape[0]} values for "
                                   f"{len(cert.contacts)} contacts")
     i, j, img = canonical_pairs(*_contact_arrays(cert, packing, source))
-    where = {(int(a), int(b), tuple(n.tolist())): k for k, (a, b, n) in enumerate(zip(i, j, img, strict=True))}
-    order = [where[(int(a), int(b), tuple(n.tolist()))] for a, b, n in zip(net.i, net.j, net.image, strict=True)]
+    where = {key: k for k, key in enumerate(zip(i.tolist(), j.tolist(), map(tuple, img.tolist())))}
+    keys = zip(net.i.tolist(), net.j.tolist(), map(tuple, net.image.tolist()))
+    order = [where[key] for key in keys]
     return force[np.asarray(order, dtype=np.int64)]

@@ -83,7 +83,9 @@ def write_csv(a: Analysis, path, which="contacts"):
     with atomic_write(path, "w", encoding="utf-8", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(header)
-        w.writerows([["" if v is None else (repr(v) if isinstance(v, float) else v) for v in r] for r in rows])
+        # repr: floats read back exactly; an empty cell is a missing value
+        w.writerows([["" if v is None else (repr(v) if isinstance(v, float) else v) for v in r]
+                     for r in rows])
 
 
 def write_npz(a: Analysis, path):
@@ -244,8 +246,10 @@ EXPORTS = {
                   "one table: NAME.csv or NAME.contacts.csv, NAME.particles.csv, NAME.modes.csv"),
     "npz": Export("npz", (".npz",), write_npz, None, "every array of the analysis and the packing"),
     "graphml": Export("graphml", (".graphml",), write_graphml, "graph", "the force network (networkx)"),
-    "vtp": Export("vtp", (".vtp",), write_vtp, None, "VTK PolyData for ParaView: contact lines, particle points"),
-    "gsd": Export("gsd", (".gsd",), write_gsd_export, "gsd", "HOOMD GSD with bonds and per-particle logs (OVITO)"),
+    "vtp": Export("vtp", (".vtp",), write_vtp, None,
+                  "VTK PolyData for ParaView: contact lines, particle points"),
+    "gsd": Export("gsd", (".gsd",), write_gsd_export, "gsd",
+                  "HOOMD GSD with bonds and per-particle logs (OVITO)"),
 }
 
 
