@@ -277,6 +277,30 @@ def test_second_opinion_of_a_wrong_force_vector(certified, name):
     assert r.residual > 1e-2 and r.distance > 1e-1 and r.cosine < 0.99
 
 
+def test_second_opinion_converts_euclidean_forces_of_ellipses(certified):
+    """Fig. 5's self-stress as Euclidean normal forces F_c = f_c ‖∇_{r_i} ζ_c‖, the gradient
+    norm taken by central finite differences of ζ along the normal (not jamcert's gradient
+    kernels): read with scaling "normal", it is jamcert's self-stress again."""
+    p, cert = certified["fig5"]
+    a = analysis_tables(p, cert, floppy=False)
+    h = 1e-6
+    grad = []
+    for c in range(a.m):
+        i = a.i[c]
+        zs = []
+        for t in (h, -h):
+            moved = p.centers.copy()
+            moved[i] -= t * a.normal[c]  # i moves away from j along −n: ζ grows
+            pair = (a.i[c:c + 1], a.j[c:c + 1], a.image[c:c + 1])
+            zs.append(pair_geometry(p.replace(centers=moved), *pair)[0][0])
+        grad.append((zs[0] - zs[1]) / (2 * h))
+    assert a.i.tolist() == [c[0] for c in cert.contacts]  # the certificate's order
+    other = _other(cert, a.force * np.array(grad))
+    other = OtherForces(**{**other.__dict__, "scaling": "normal"})
+    r = second_opinion(p, other, cert)
+    assert r.cosine == pytest.approx(1.0, abs=1e-9) and r.residual < 1e-8
+
+
 def _disk_among_three_of_sizes():
     """A mobile unit disk held by three frozen disks of radii 0.5, 1, 2 at 120°: the
     physical normal forces are equal by symmetry (three unit normals at 120° sum to 0)."""
@@ -319,7 +343,7 @@ def test_second_opinion_reads_a_lammps_pair_local_dump(tmp_path):
     first = second_opinion(p, read_forces(path, columns=COLS, frame=0), cert)
     assert first.n_matched == 3 and not first.missing
     assert first.cosine == pytest.approx(1.0, abs=1e-12) and first.residual < 1e-12
-    assert [e["pair"][:2] for e in first.extra] == [[2, 3]] and first.extra[0]["rattler"]
+    assert [e["pair"][:2] for e in first.extra] == [[2, 3]] and first.extra[0]["rattler_or_frozen"]
     assert first.extra[0]["zeta"] > 0.1
     # equal Euclidean forces read as PW forces are out of balance for unequal sizes
     wrong = second_opinion(p, read_forces(path, columns=COLS, frame=0, scaling="pw"), cert)

@@ -275,8 +275,8 @@ class SecondOpinion:
         jamcert contacts the other list lacks: ``pair`` [i, j, image], ``force`` (jamcert's).
     extra : list of dict
         Other pairs that are no jamcert contact: ``pair``, ``force``, ``zeta`` (in a periodic
-        box without the image: the smallest over the near images; None: not even near), ``rattler`` (touches a
-        rattler or frozen particle), ``where`` (file and line).
+        box without the image: the smallest over the near images; None: not even near), ``rattler_or_frozen``
+        (touches a rattler or a frozen particle), ``where`` (file and line).
     duplicates : int
         Entries of the other list for a pair already listed (their forces are averaged).
     forces : (M,) array
@@ -347,8 +347,8 @@ def _describe(row):
     text = f"({i}, {j}" + (f", {img}" if img is not None and any(img) else "") + f") f = {row['force']:.3g}"
     if "zeta" in row:
         text += ", not near" if row["zeta"] is None else f", zeta = {row['zeta']:.3g}"
-        if row.get("rattler"):
-            text += ", rattler"
+        if row.get("rattler_or_frozen"):
+            text += ", a rattler or frozen particle"
     return text
 
 
@@ -480,7 +480,8 @@ def second_opinion(packing: Packing, other: OtherForces, certificate=None) -> Se
     stuck[np.asarray(certificate.rattlers, dtype=np.int64)] = True
     extra = [{"pair": [a, b, None if img is None else list(img)],
               "force": float(np.mean(values[(a, b, img)])),
-              "zeta": z, "rattler": bool(stuck[a] or stuck[b]), "where": other.where[first[(a, b, img)]]}
+              "zeta": z, "rattler_or_frozen": bool(stuck[a] or stuck[b]),
+              "where": other.where[first[(a, b, img)]]}
              for (a, b, img), z in zip(extra_keys, zetas, strict=True)]
     if missing and jf is None:
         for row in missing:
