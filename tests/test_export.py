@@ -388,3 +388,11 @@ def test_cli_export_and_second_opinion(tmp_path, capsys):
     assert report["n_matched"] == 3 and report["cosine"] == pytest.approx(1.0, abs=1e-12)
     assert main(args + ["-o", str(tmp_path / "a.txt")]) == 2
     assert "the format comes from the extension" in capsys.readouterr().err
+    assert main(["second-opinion", str(tmp_path / "p.json"), outs[0], "--columns", "i"]) == 2
+    assert "--columns: must be i=NAME,j=NAME,f=NAME" in capsys.readouterr().err
+    other = scene("disk_among_three")
+    save_packing(other, tmp_path / "q.json")
+    assert main(["export", str(tmp_path / "q.json"), "--certificate", str(tmp_path / "c.json"),
+                 "-o", str(tmp_path / "q.csv")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "another packing" in err[0] and not (tmp_path / "q.csv").exists()

@@ -118,8 +118,9 @@ def certificate_network(packing: Packing, cert, source="certificate") -> Contact
     ------
     InvalidPackingError
         A contact that names no particle of the packing, or is open by more than
-        ``max(EXPORT_CONTACT_MISMATCH, EXPORT_MISMATCH_FACTOR · checks.contact_zeta_max)``:
-        the certificate was then computed for another packing (e.g. the snapped one).
+        ``max(EXPORT_CONTACT_MISMATCH, EXPORT_MISMATCH_FACTOR · checks.contact_zeta_max)``, or
+        a backbone whose DOF count is not ``n_dof``: the certificate was then computed for
+        another packing (e.g. the snapped one).
     """
     i, j, img = _contact_arrays(cert, packing, source)
     i, j, img = canonical_pairs(i, j, img)
@@ -134,7 +135,29 @@ def certificate_network(packing: Packing, cert, source="certificate") -> Contact
             f"{source}: contact ({int(net.i[k])}, {int(net.j[k])}, image {net.image[k].tolist()}) has "
             f"zeta = {net.zeta[k]:.3g} on this packing (limit {limit:.3g}): the certificate is of another "
             "packing (after --snap: export the snapped packing, --snapped-output)")
+    _check_dof_count(packing, cert, source)
     return net
+
+
+def _check_dof_count(packing, cert, source):
+    """The backbone's DOF count (rattlers frozen, as `certify` counts) must be the
+    certificate's ``n_dof``: contacts that also touch on another packing (Fig. 5's three
+    contacts touch in the disk among three too) do not make it the same packing."""
+    rat = np.zeros(packing.n, dtype=bool)
+    idx = np.asarray(cert.rattlers, dtype=np.int64)
+    if idx.size and (idx.min() < 0 or idx.max() >= packing.n):
+        raise InvalidPackingError(f"{source}: rattlers: index {int(idx.max())} beyond the packing's "
+                                  f"{packing.n}: the certificate is of another packing")
+    rat[idx] = True
+    pin = not packing.frozen.any()
+    # a backbone left without mobile particles reports the rattlers' DOFs (its witness moves one)
+    counts = {dof_model(packing.replace(frozen=packing.frozen | rat, contacts=None),
+                        remove_global_translations=pin).n_dof,
+              dof_model(packing.replace(contacts=None), remove_global_translations=pin).n_dof}
+    if int(cert.n_dof) not in counts:
+        raise InvalidPackingError(f"{source}: n_dof: the certificate counts {cert.n_dof} degrees of "
+                                  f"freedom, this packing's backbone has {min(counts)}: the certificate "
+                                  "is of another packing")
 
 
 def certificate_unit(packing: Packing, cert) -> float:
@@ -203,10 +226,7 @@ def analysis_tables(packing: Packing, cert, *, floppy=True, source="certificate"
     n, d = packing.n, packing.dim
     net = certificate_network(packing, cert, source)
     rattler = np.zeros(n, dtype=bool)
-    rat = np.asarray(cert.rattlers, dtype=np.int64)
-    if rat.size and (rat.min() < 0 or rat.max() >= n):
-        raise InvalidPackingError(f"{source}: rattlers: index {int(rat.max())} beyond the packing's {n}")
-    rattler[rat] = True
+    rattler[np.asarray(cert.rattlers, dtype=np.int64)] = True  # checked by certificate_network
     # the network keeps the listed order when the list is already canonical; map f to it
     force = network_forces(net, cert, packing, source)
     counts = np.bincount(net.i, minlength=n) + np.bincount(net.j, minlength=n)
