@@ -396,3 +396,36 @@ def test_cli_export_and_second_opinion(tmp_path, capsys):
                  "-o", str(tmp_path / "q.csv")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "another packing" in err[0] and not (tmp_path / "q.csv").exists()
+
+
+def test_second_opinion_csv_images_reversed_pairs_and_duplicates(tmp_path, certified):
+    """A CSV in another order: pairs seen from j (image negated), the image as one cell,
+    one pair listed twice (averaged), and no image at all (matched by pair)."""
+    p, cert = certified["periodic_rectangular_lattice"]
+    f = [float(x) for x in cert.self_stress]
+    lines = ["j,i,image,f"]  # the columns in another order too
+    for (i, j, img), x in zip(cert.contacts, f, strict=True):
+        lines.append(f'{i},{j},"{[-v for v in img]}",{x!r}')  # (j, i, -n) is the same contact
+    i0, j0, img0 = cert.contacts[0]
+    lines.append(f'{i0},{j0},"{[-v for v in img0]}",{f[0]!r}')
+    path = tmp_path / "f.csv"
+    path.write_text("\n".join(lines) + "\n")
+    r = second_opinion(p, read_forces(path), cert)
+    assert r.n_matched == cert.n_contacts and r.duplicates == 1 and not r.extra and not r.missing
+    assert r.cosine == pytest.approx(1.0, abs=1e-12)
+    bare = tmp_path / "g.csv"
+    bare.write_text("i,j,force\n" + "".join(f"{c[1]},{c[0]},{x!r}\n" for c, x in zip(cert.contacts, f,
+                                                                                      strict=True)))
+    r = second_opinion(p, read_forces(bare), cert)
+    assert r.n_matched == cert.n_contacts and r.cosine == pytest.approx(1.0, abs=1e-12)
+
+
+def test_second_opinion_refuses_ambiguous_and_foreign_lists(tmp_path, certified):
+    p, cert = certified["fig5"]
+    path = tmp_path / "f.csv"
+    path.write_text("i,j,f\n0,1,1.0\n0,9,1.0\n")
+    with pytest.raises(InvalidPackingError, match=r"f.csv:3: j = 9 is beyond the packing's 4"):
+        second_opinion(p, read_forces(path), cert)
+    path.write_text("i,j,f\n0,1,\n")
+    with pytest.raises(InvalidPackingError, match=r"f.csv:2: empty force"):
+        read_forces(path)

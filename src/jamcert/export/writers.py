@@ -84,7 +84,7 @@ def write_csv(a: Analysis, path, which="contacts"):
         w = csv.writer(fh)
         w.writerow(header)
         # repr: floats read back exactly; an empty cell is a missing value
-        w.writerows([["" if v is None else (repr(v) if isinstance(v, float) else v) for v in r]
+        w.writerows([["" if v is None else (repr(float(v)) if isinstance(v, float) else v) for v in r]
                      for r in rows])
 
 
