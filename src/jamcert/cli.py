@@ -189,6 +189,8 @@ def _cmd_export(args):
     analysis = analysis_tables(packing, cert, floppy=floppy, source=args.certificate or "certificate")
     for path in args.output:
         print(f"{path}: {export_analysis(analysis, path)}, {analysis.m} contacts, {packing.n} particles")
+    for note in analysis.notes:  # what the certificate does not store and was recomputed
+        print(f"note: {note}")
     return EXIT_OK
 
 
