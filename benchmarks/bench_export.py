@@ -36,7 +36,8 @@ def main():
     ap.add_argument("--repeat", type=int, default=3)
     args = ap.parse_args()
     certify(periodic_rectangular_lattice(4, 4))  # JIT warm-up outside the timings
-    print(f"{'lattice':>8} {'N':>5} {'M':>5} {'N_f':>5} {'step':<22} {'seconds':>9} {'KiB':>8} {'/certify':>9}")
+    print(f"{'lattice':>8} {'N':>5} {'M':>5} {'N_f':>5} {'step':<22} {'seconds':>9} {'KiB':>8} "
+          f"{'/certify':>9}")
     for n in args.n:
         p = periodic_rectangular_lattice(n, n)
         tc, cert = best(lambda p=p: certify(p), args.repeat)
