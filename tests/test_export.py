@@ -13,6 +13,7 @@ import csv
 import json
 import math
 import xml.etree.ElementTree as ET
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -429,3 +430,39 @@ def test_second_opinion_refuses_ambiguous_and_foreign_lists(tmp_path, certified)
     path.write_text("i,j,f\n0,1,\n")
     with pytest.raises(InvalidPackingError, match=r"f.csv:2: empty force"):
         read_forces(path)
+
+
+LAMMPS_DATA = Path(__file__).parent / "data" / "lammps-pair-local"
+
+
+def test_second_opinion_on_forces_lammps_wrote():
+    """tests/data/lammps-pair-local/forces.local was written by LAMMPS itself (20250722, the
+    input script beside it): harmonic contacts overlapping by 1e-6 of their size, the mobile
+    disk relaxed by CG, then compute pair/local.  Its pairs come as (4, 1), (3, 1): seen from j."""
+    p = _disk_among_three_of_sizes()
+    cert = certify(p)
+    other = read_forces(LAMMPS_DATA / "forces.local", columns=COLS)
+    assert sorted(zip(other.i.tolist(), other.j.tolist())) == [(0, 1), (2, 0), (3, 0)]
+    r = second_opinion(p, other, cert)
+    assert r.n_matched == 3 and not r.missing and not r.extra
+    # LAMMPS balanced its (shifted by ~1e-6) geometry: agreement to that order, not to rounding
+    assert r.residual < 1e-5 and r.distance < 1e-5 and r.cosine == pytest.approx(1.0, abs=1e-9)
+    assert second_opinion(p, read_forces(LAMMPS_DATA / "forces.local", columns=COLS, scaling="pw"),
+                          cert).residual > 1e-2
+
+
+def test_lammps_run_reproduces_the_stored_dump(tmp_path, monkeypatch):
+    """When the lammps package runs here, the stored dump is what it writes (so the data file
+    stays honest); skipped without it."""
+    lammps = pytest.importorskip("lammps")
+    try:
+        lmp = lammps.lammps(cmdargs=["-log", "none", "-screen", "none"])
+    except OSError as exc:  # the wheel needs an MPI library
+        pytest.skip(f"lammps does not load: {exc}")
+    monkeypatch.chdir(tmp_path)
+    lmp.file(str(LAMMPS_DATA / "in.disk_among_three"))
+    lmp.close()
+    new, old = read_forces(tmp_path / "forces.local", columns=COLS), read_forces(
+        LAMMPS_DATA / "forces.local", columns=COLS)
+    assert new.i.tolist() == old.i.tolist() and new.j.tolist() == old.j.tolist()
+    assert np.allclose(new.f, old.f, rtol=1e-6)
