@@ -355,6 +355,18 @@ def test_second_opinion_reads_a_lammps_pair_local_dump(tmp_path):
     assert "missing:" in last.report() and "1 pair(s)" in last.report()
 
 
+def test_force_normal_is_the_textbook_balance(tmp_path):
+    """Three normal forces at 120° balance iff they are equal, whatever the disks' sizes: the
+    exported Euclidean normal forces are (1, 1, 1), the PW forces are not."""
+    p = _disk_among_three_of_sizes()
+    cert = certify(p)
+    path = tmp_path / "c.csv"
+    export(p, cert, path)
+    rows = _read_csv(path)
+    assert np.allclose([float(r["force_normal"]) for r in rows], 1.0, rtol=1e-12)
+    assert np.ptp([float(r["force"]) for r in rows]) > 0.1
+
+
 def test_lammps_dump_errors_name_the_line(tmp_path):
     path = tmp_path / "bad.local"
     _lammps_local(path, [(0, [(1, 2, 2.0, 1.0)])])

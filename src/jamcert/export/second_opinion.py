@@ -40,7 +40,7 @@ from ..geometry.contacts import candidate_pairs, canonical_pairs, pair_geometry
 from ..packing import Packing
 from ..rigidity.spectral import null_spaces, sigma_max_estimate
 from ..tolerances import DENSE_DOF_LIMIT
-from .tables import backbone_system, certificate_network, certificate_unit, network_forces
+from .tables import backbone_system, certificate_network, certificate_unit, gradient_norms, network_forces
 
 __all__ = ["LAMMPS_DEFAULT_COLUMNS", "OtherForces", "SecondOpinion", "read_force_csv",
            "read_lammps_local", "read_forces", "second_opinion"]
@@ -447,7 +447,7 @@ def second_opinion(packing: Packing, other: OtherForces, certificate=None) -> Se
     notes = []
     if other.scaling == "normal":
         # f_c = F_c / ‖∇_{r_i} ζ_c‖: the generalised force of a normal force F_c is F_c ∇ζ_c / ‖∇_{r_i} ζ_c‖
-        f = f / np.linalg.norm(system.grad_local[:, :d], axis=1)
+        f = f / gradient_norms(packing, net)
     mean = f[got].mean() if got.any() else 0.0
     if mean != 0:
         f = f / mean

@@ -18,11 +18,12 @@ import numpy as np
 from ..errors import InvalidPackingError
 from ..geometry.contacts import ContactNetwork, canonical_pairs, contact_network
 from ..packing import Packing, dof_model, local_width
-from ..rigidity.assembly import RigidSystem, assemble
+from ..rigidity.assembly import RigidSystem, assemble, pair_derivatives
 from ..rigidity.spectral import null_spaces
 from ..tolerances import DENSE_DOF_LIMIT, EXPORT_CONTACT_MISMATCH, EXPORT_MISMATCH_FACTOR
 
-__all__ = ["Analysis", "analysis_tables", "backbone_system", "certificate_network", "network_forces"]
+__all__ = ["Analysis", "analysis_tables", "backbone_system", "certificate_network", "gradient_norms",
+           "network_forces"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -40,6 +41,10 @@ class Analysis:
     force : (M,) float array or None
         The certificate's self-stress (PW scaling, Section III.C, mean 1); None when the
         certificate has none (e.g. ``not_jammed`` at first order).
+    force_normal : (M,) float array or None
+        The same contact forces as Euclidean normal forces, f_c ‖∇_{r_i} ζ_c‖ (the normal
+        force whose generalised force is f_c ∇ζ_c), scaled to mean 1: what a DEM or MD
+        code reports as the contact force.
     zeta, normal, point : arrays (M,), (M, d), (M, d)
         PW ζ, the unit normal from i towards j and the contact point, on ``packing``.
     contact_number : (N,) int array
@@ -64,6 +69,7 @@ class Analysis:
     j: np.ndarray
     image: np.ndarray
     force: np.ndarray | None
+    force_normal: np.ndarray | None
     zeta: np.ndarray
     normal: np.ndarray
     point: np.ndarray
@@ -248,11 +254,24 @@ def analysis_tables(packing: Packing, cert, *, floppy=True, source="certificate"
     if floppy and net.m:
         system, unit = backbone_system(packing, net, cert.rattlers, unit)
         modes = _floppy_modes(system, cert, notes)
-    return Analysis(packing=packing, i=net.i, j=net.j, image=net.image, force=force, zeta=net.zeta,
+    force_normal = None if force is None else force.copy()
+    if force is not None and net.m:
+        force_normal = force * gradient_norms(packing, net)
+        force_normal /= force_normal.mean()
+    return Analysis(packing=packing, i=net.i, j=net.j, image=net.image, force=force,
+                    force_normal=force_normal, zeta=net.zeta,
                     normal=net.normal, point=net.point, contact_number=counts, rattler=rattler,
                     frozen=packing.frozen.copy(), force_sum=force_sum, velocity=velocity,
                     acceleration=acceleration, floppy_modes=modes, length_unit=float(unit),
                     verdict=cert.verdict, notes=notes)
+
+
+def gradient_norms(packing: Packing, net: ContactNetwork) -> np.ndarray:
+    """‖∇_{r_i} ζ_c‖ per contact, in the packing's length unit⁻¹: the factor between a PW
+    force f_c and the Euclidean normal force F_c = f_c ‖∇_{r_i} ζ_c‖ (the PW gradient is
+    normal to both surfaces at the contact point, Section III.C)."""
+    grad = pair_derivatives(packing, net)[1]
+    return np.linalg.norm(grad[:, :packing.dim], axis=1)
 
 
 def network_forces(net, cert, packing, source="certificate"):

@@ -38,19 +38,20 @@ def _motion_names(prefix, d):
 def table(a: Analysis, which: str):
     """``(header, rows)`` of one CSV table.
 
-    * ``contacts``: contact, i, j, image_*, force, zeta, normal_*, point_*
-      (force empty when the certificate has no self-stress);
+    * ``contacts``: contact, i, j, image_*, force, force_normal, zeta, normal_*, point_*
+      (forces empty when the certificate has no self-stress);
     * ``particles``: particle, contact_number, rattler, frozen, force_sum, and with an
       unjamming motion velocity_* / acceleration_* ([translation, rotation]);
     * ``modes``: mode, particle, then the mode's components ([translation, rotation]).
     """
     d = a.packing.dim
     if which == "contacts":
-        header = (["contact", "i", "j"] + _axes("image", d) + ["force", "zeta"] + _axes("normal", d)
-                  + _axes("point", d))
+        header = (["contact", "i", "j"] + _axes("image", d) + ["force", "force_normal", "zeta"]
+                  + _axes("normal", d) + _axes("point", d))
         force = [None] * a.m if a.force is None else a.force.tolist()
-        rows = [[k, int(a.i[k]), int(a.j[k]), *a.image[k].tolist(), force[k], float(a.zeta[k]),
-                 *a.normal[k].tolist(), *a.point[k].tolist()] for k in range(a.m)]
+        normal_force = [None] * a.m if a.force_normal is None else a.force_normal.tolist()
+        rows = [[k, int(a.i[k]), int(a.j[k]), *a.image[k].tolist(), force[k], normal_force[k],
+                 float(a.zeta[k]), *a.normal[k].tolist(), *a.point[k].tolist()] for k in range(a.m)]
         return header, rows
     if which == "particles":
         header = ["particle", "contact_number", "rattler", "frozen", "force_sum"]
@@ -98,7 +99,8 @@ def write_npz(a: Analysis, path):
         "centers": p.centers, "semiaxes": p.semiaxes, "orientations": p.orientations,
         "box": np.zeros((0, d)) if p.box is None else p.box,
         "contact_i": a.i, "contact_j": a.j, "contact_image": a.image,
-        "contact_force": nan_m if a.force is None else a.force, "contact_zeta": a.zeta,
+        "contact_force": nan_m if a.force is None else a.force,
+        "contact_force_normal": nan_m if a.force_normal is None else a.force_normal, "contact_zeta": a.zeta,
         "contact_normal": a.normal, "contact_point": a.point,
         "contact_number": a.contact_number, "rattler": a.rattler, "frozen": a.frozen,
         "force_sum": nan_n if a.force_sum is None else a.force_sum,
@@ -130,7 +132,7 @@ def write_graphml(a: Analysis, path):
         attrs.update({f"normal_{AXES[c]}": float(a.normal[k, c]) for c in range(d)})
         attrs.update(contact=k, zeta=float(a.zeta[k]))
         if a.force is not None:
-            attrs["force"] = float(a.force[k])
+            attrs.update(force=float(a.force[k]), force_normal=float(a.force_normal[k]))
         g.add_edge(int(a.i[k]), int(a.j[k]), key=k, **attrs)
     with atomic_write(path, "wb") as fh:
         nx.write_graphml(g, fh)
@@ -192,7 +194,7 @@ def write_vtp(a: Analysis, path):
     cell_data = [_vtk_array("i", a.i, 1), _vtk_array("j", a.j, 1), _vtk_array("zeta", a.zeta, 1)]
     if a.force is not None:
         point_data.append(_vtk_array("force_sum", a.force_sum[src], 1))
-        cell_data.insert(0, _vtk_array("force", a.force, 1))
+        cell_data[:0] = [_vtk_array("force", a.force, 1), _vtk_array("force_normal", a.force_normal, 1)]
     conn = np.stack([a.i, end], axis=1)
     scalars = ' Scalars="force"' if a.force is not None else ""
     body = io.StringIO()
@@ -226,6 +228,7 @@ def write_gsd_export(a: Analysis, path):
     if a.force is not None:
         chunks["log/particles/jamcert/force_sum"] = a.force_sum.astype(np.float64)
         chunks["log/bonds/jamcert/force"] = a.force.astype(np.float64)
+        chunks["log/bonds/jamcert/force_normal"] = a.force_normal.astype(np.float64)
     write_gsd(a.packing, path, chunks=chunks)
 
 
