@@ -445,7 +445,7 @@ def second_opinion(packing: Packing, other: OtherForces, certificate=None) -> Se
     unit = certificate_unit(packing, certificate)
     system, _unit = backbone_system(packing, net, certificate.rattlers, unit)
     notes = []
-    if other.scaling == "normal":
+    if other.scaling == "normal" and net.m:
         # f_c = F_c / ‖∇_{r_i} ζ_c‖: the generalised force of a normal force F_c is F_c ∇ζ_c / ‖∇_{r_i} ζ_c‖
         f = f / gradient_norms(packing, net)
     mean = f[got].mean() if got.any() else 0.0
@@ -454,10 +454,10 @@ def second_opinion(packing: Packing, other: OtherForces, certificate=None) -> Se
     jf = network_forces(net, certificate, packing)
     A = system.A
     if system.n_dof <= DENSE_DOF_LIMIT:
-        Ad = A.toarray()
-        norm_a = float(np.linalg.norm(Ad, 2)) if Ad.size else 0.0
         rank_rtol = (certificate.checks.get("null_spaces") or {}).get("rank_rtol")
-        S = null_spaces(A, rank_rtol=rank_rtol).S if Ad.size else np.eye(net.m)
+        spaces = null_spaces(A, rank_rtol=rank_rtol)  # one SVD: σ_max and the stress basis S
+        norm_a = float(spaces.sigma[0]) if spaces.sigma.size else 0.0
+        S = spaces.S
     else:
         norm_a, S = sigma_max_estimate((A.T @ A).tocsr()), None
         notes.append(f"N_f = {system.n_dof} > DENSE_DOF_LIMIT: no self-stress basis, no distance")
