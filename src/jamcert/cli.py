@@ -150,8 +150,9 @@ def _add_export_parsers(sub, debug):
     s.add_argument("--forces-format", choices=("lammps", "csv"), default=None,
                    help="default: csv for .csv files, else lammps")
     s.add_argument("--columns", default=None, metavar="i=NAME,j=NAME,f=NAME",
-                   help="the columns of i, j and f (default for LAMMPS: patom1/c_1[1], patom2/c_1[2], "
-                        "force/c_2[1]; for CSV: i, j, f or force)")
+                   help="the columns of i, j and f, e.g. i=c_1[1],j=c_1[2],f=c_2[2] (compute columns are "
+                        "never guessed; found by name: patom1, patom2, force in LAMMPS, i, j, f or force "
+                        "in CSV)")
     s.add_argument("--id-offset", type=int, default=None, metavar="K",
                    help="particle index = ID - K (default: 1 for LAMMPS, 0 for CSV)")
     s.add_argument("--forces-frame", type=int, default=None, metavar="K",
