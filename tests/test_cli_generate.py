@@ -218,6 +218,50 @@ def test_signal_handler_asks_to_stop_and_then_restores_default():
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
 
 
+def _signal_self(sig):
+    os.kill(os.getpid(), sig)
+    time.sleep(0.05)  # the handler runs at the next bytecode of the main thread
+
+
+def test_a_signal_while_writing_lets_the_writes_finish(tmp_path, monkeypatch, capsys):
+    """A signal after the MD (here: during the packing's write) must not kill the command
+    half-way: the atomic writes finish, the command says so and exits as if none came."""
+    from jamcert.md import cli as md_cli
+
+    real = md_cli.write_packing
+
+    def write(*a, **k):
+        _signal_self(signal.SIGTERM)
+        real(*a, **k)
+
+    monkeypatch.setattr(md_cli, "write_packing", write)
+    out, f = tmp_path / "p.json", tmp_path / "f.json"
+    assert main(["generate", "20", "--pressure", "5", "--seed", "1", "-o", str(out),
+                 "--forces", str(f), "--quiet"]) == 0
+    assert "SIGTERM after the run had finished" in capsys.readouterr().err
+    assert load_packing(out).n == 20 and "stats" in json.loads(f.read_text())
+    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL  # restored (pytest's default)
+
+
+def test_a_signal_during_the_snap_stops_it_and_keeps_the_md_result(tmp_path, monkeypatch,
+                                                                    capsys):
+    import jamcert.snap
+
+    def snap(*a, **k):
+        _signal_self(signal.SIGINT)
+        time.sleep(5)  # interrupted at once by the handler
+        raise AssertionError("the snap was not interrupted")
+
+    monkeypatch.setattr(jamcert.snap, "snap_to_contact", snap)
+    out = tmp_path / "p.json"
+    assert main(["generate", "20", "--pressure", "1e4", "--seed", "1", "-o", str(out),
+                 "--snap", "--quiet"]) == 130
+    err = capsys.readouterr().err
+    assert "SIGINT: the snap was stopped" in err and f"jamcert certify {out} --snap" in err
+    pk = load_packing(out)  # the MD result, unsnapped
+    assert pk.n == 20 and "snap" not in json.loads(out.read_text())["metadata"]["generate"]
+
+
 @pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
 def test_signal_in_a_subprocess_checkpoints_and_resumes_bit_for_bit(tmp_path, reference, sig,
                                                                     code):
@@ -228,13 +272,16 @@ def test_signal_in_a_subprocess_checkpoints_and_resumes_bit_for_bit(tmp_path, re
     proc = subprocess.Popen(cmd, env=env, stderr=subprocess.PIPE, stdout=subprocess.PIPE,
                             text=True)
     proc.stderr.read(4)  # "[md]": the first progress line, the compression is running
-    # a random collision: the run of 40 disks now compresses in ~0.4 s (issue 12), and a
-    # signal after its compression, in the measurement run, is not yet checkpointed
-    time.sleep(random.uniform(0.0, 0.1))
+    # a random time: the 40 disks compress in ~0.4 s, so a late signal lands after the MD
+    # (the writes then finish and the run exits 0: skipped here, tested above)
+    time.sleep(random.uniform(0.0, 0.3))
     proc.send_signal(sig)
     stdout, stderr = proc.communicate(timeout=120)
-    if proc.returncode == 0:
-        pytest.skip("the run ended before the signal")  # a loaded machine can be that slow
+    if out.exists():  # the run had finished; a signal in the interpreter's teardown, after
+        # main() restored the handlers, still ends the process by the default action
+        assert proc.returncode in (0, -sig), stderr
+        assert load_packing(out).n == 40
+        pytest.skip("the run ended before the signal")
     assert proc.returncode == code, stderr
     assert "checkpoint of cycle" in stderr or "checkpoint in" in stderr
     assert "resume with: jamcert generate 40" in stderr and "--resume" in stderr

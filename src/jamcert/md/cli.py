@@ -8,8 +8,9 @@ Example::
 Exit status: 0 a target reached (files written); 2 invalid arguments or a checkpoint of
 another run (one line, before any work); 3 a budget (``--max-collisions``, ``--max-time``)
 or a stall stopped the run before its target (files written, the miss recorded);
-130 / 143 SIGINT / SIGTERM (checkpoint written, the resume command printed); 1 an
-internal failure.
+130 / 143 SIGINT / SIGTERM in the MD (checkpoint written, the resume command printed) or
+in the ``--snap`` (the unsnapped packing written); 1 an internal failure. A signal while
+the files are written lets the writes finish (exit as if none came, with a note).
 """
 
 from __future__ import annotations
@@ -146,24 +147,44 @@ def check_arguments(args):
     return warnings
 
 
+class SignalStop:
+    """What SIGINT/SIGTERM do in each phase of ``jamcert generate``.
+
+    Called, it returns the signal received so far (None before any): the MD's
+    ``should_stop``, polled between cycles. With ``immediate`` set (the snap, which polls
+    nothing) the handler raises :class:`KeyboardInterrupt` at once instead. The first
+    signal restores the default action, so a second one ends the process at once.
+    """
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+    def __init__(self):
+        self.signum = None
+        self.immediate = False
+
+    def __call__(self):
+        return self.signum
+
+    def handler(self, signum, frame):
+        self.signum = signum
+        for s in self.SIGNALS:
+            signal.signal(s, signal.SIG_DFL)
+        if self.immediate:
+            raise KeyboardInterrupt
+
+
 @contextlib.contextmanager
 def stop_on_signals():
-    """SIGINT/SIGTERM ask the run to stop after the current cycle (the yielded callable
-    returns the signal number); a second signal gets the default action: exit at once."""
-    got = []
-
-    def handler(signum, frame):
-        got.append(signum)
-        for s in (signal.SIGINT, signal.SIGTERM):
-            signal.signal(s, signal.SIG_DFL)
-
+    """Install a :class:`SignalStop` for SIGINT/SIGTERM for the whole command (a signal
+    between the MD's end and the last write must not kill the process half-way)."""
+    stop = SignalStop()
     try:
-        old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
+        old = {s: signal.signal(s, stop.handler) for s in SignalStop.SIGNALS}
     except ValueError:  # not the main thread: no handlers, Ctrl-C raises as usual
-        yield lambda: None
+        yield stop
         return
     try:
-        yield lambda: got[0] if got else None
+        yield stop
     finally:
         for s, h in old.items():
             signal.signal(s, h)
@@ -190,19 +211,25 @@ def resume_command(args, seed):
 
 def run_generate(args):
     """Handler of ``jamcert generate``: check, generate, write atomically, exit honestly."""
-    from .generate import generate_packing
-
     for w in check_arguments(args):
         print(f"jamcert generate: warning: {w}", file=sys.stderr)
+    with stop_on_signals() as stop:
+        return _generate(args, stop)
+
+
+def _generate(args, stop):
+    """The run under ``stop``: a signal in the MD leaves a checkpoint; in the snap it
+    stops the snap and the unsnapped packing is written; in the writes it waits for them."""
+    from .generate import generate_packing
+
     try:
-        with stop_on_signals() as should_stop:
-            packing, contacts, forces, stats = generate_packing(
-                args.n, args.dim, ratio=args.ratio, beta=args.beta, mixture=args.mixture,
-                target_pressure=args.pressure, target_density=args.density,
-                rng=_seed(args), progress=not args.quiet, checkpoint=args.checkpoint,
-                resume=args.resume, force_resume=args.force_resume,
-                max_collisions=args.max_collisions, max_time=args.max_time,
-                should_stop=should_stop)
+        packing, contacts, forces, stats = generate_packing(
+            args.n, args.dim, ratio=args.ratio, beta=args.beta, mixture=args.mixture,
+            target_pressure=args.pressure, target_density=args.density,
+            rng=_seed(args), progress=not args.quiet, checkpoint=args.checkpoint,
+            resume=args.resume, force_resume=args.force_resume,
+            max_collisions=args.max_collisions, max_time=args.max_time,
+            should_stop=stop)
     except ResumeMismatchError as exc:
         print(f"jamcert generate: error: {exc}", file=sys.stderr)
         return 2
@@ -212,18 +239,10 @@ def run_generate(args):
         print(f"jamcert generate: warning: --force-resume: {name} {old!r} -> {new!r}",
               file=sys.stderr)
     summary = {k: json_ready(v) for k, v in stats.items() if k not in ("history",)}
+    snap_stopped = None
     if args.snap and stats["contact_network"]:
-        from ..snap import SnapError, snap_to_contact
-
-        try:
-            snap = snap_to_contact(packing, forces=forces)
-        except SnapError as exc:  # keep the (expensive) MD result
-            print(f"jamcert generate: warning: not snapped: {exc}", file=sys.stderr)
-        else:
-            packing, forces = snap.packing, snap.forces
-            contacts = list(packing.contacts)
-            summary["snap"] = json_ready(snap.as_dict())
-            summary["phi"] = packing.volume_fraction()
+        packing, forces, snap_stopped = _snap(packing, forces, stop, summary)
+        contacts = list(packing.contacts)
     elif args.snap:
         print("jamcert generate: warning: not snapped: no contact network", file=sys.stderr)
     write_packing(packing, args.output, metadata=run_metadata(args, summary))
@@ -239,10 +258,42 @@ def run_generate(args):
               f"{sn['max_translation']:.3g} semiaxes / {sn['max_rotation']:.3g} rad, "
               f"{len(sn['added'])} contact(s) added, {len(sn['dropped'])} dropped",
               file=sys.stdout)
+    if snap_stopped is not None:
+        name = signal.Signals(snap_stopped).name
+        print(f"jamcert generate: {name}: the snap was stopped; the unsnapped packing is "
+              f"in {args.output} (snap it with: jamcert certify {args.output} --snap)",
+              file=sys.stderr)
+        return 128 + snap_stopped
+    if stop.signum is not None:  # arrived after the MD: the files are complete, say so
+        print(f"jamcert generate: {signal.Signals(stop.signum).name} after the run had "
+              "finished: the files were completed", file=sys.stderr)
     if not stats["reached_target"]:
         print(f"jamcert generate: {missed_line(args, stats)}", file=sys.stderr)
         return EXIT_TARGET_MISSED
     return 0
+
+
+def _snap(packing, forces, stop, summary):
+    """Snap the MD result (``--snap``); a signal stops it at once and keeps the MD result.
+
+    Returns the packing, its forces and the signal that stopped the snap (or None)."""
+    from ..snap import SnapError, snap_to_contact
+
+    if stop.signum is not None:
+        return packing, forces, stop.signum
+    stop.immediate = True
+    try:
+        snap = snap_to_contact(packing, forces=forces)
+    except KeyboardInterrupt:
+        return packing, forces, stop.signum if stop.signum is not None else signal.SIGINT
+    except SnapError as exc:  # keep the (expensive) MD result
+        print(f"jamcert generate: warning: not snapped: {exc}", file=sys.stderr)
+        return packing, forces, None
+    finally:
+        stop.immediate = False
+    summary["snap"] = json_ready(snap.as_dict())
+    summary["phi"] = snap.packing.volume_fraction()
+    return snap.packing, snap.forces, None
 
 
 def _seed(args):
