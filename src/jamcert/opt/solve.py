@@ -520,9 +520,10 @@ class BoxLPResult:
     y : (m,) float array or None
         Multipliers of the rows ``G x ≥ g`` (≥ 0 at a minimum: c = Gᵀ y + z).
     residuals : dict
-        ``primal`` (largest violation of rows and bounds, relative to 1 + max|g|) and
-        ``dual`` (‖c − Gᵀy − z‖∞ relative to 1 + max|c|, with z the column duals, plus
-        the sign violation of y).
+        ``primal``: the largest violation of rows and bounds, the larger of its value
+        relative to 1 + max|g| and its value per row (per column) relative to the row's
+        scale (the column's bound); ``dual``: ‖c − Gᵀy − z‖∞ (z the column duals) and the
+        sign violation of y, likewise relative to 1 + max|c| and per column / row.
     backend_status : str
     wall_time : float
     """
@@ -556,19 +557,33 @@ def solve_box_lp(c, G, g, lower, upper) -> BoxLPResult:
     t0 = time.perf_counter()
     c = np.asarray(c, dtype=float)
     g = np.asarray(g, dtype=float)
+    lower = np.asarray(lower, dtype=float)
+    upper = np.asarray(upper, dtype=float)
     G = sp.csc_matrix(G)
     m, n = G.shape
+    # HiGHS solves a scaled copy: columns by their bound (x = s u, |u| ≤ 1), rows by their
+    # largest entry or right-hand side, the cost to max 1. The snap's LPs have bounds
+    # ℓ ~ 1e-9 and right-hand sides ~ζ, below HiGHS's absolute tolerances: unscaled, its
+    # answers violated rows by ~1e-10 and its crossover took 2·10⁴ degenerate pivots
+    # (42 s on the first LP of 1000 spheres; scaled: exact to 1e-21 in 7.8 s).
+    s = np.maximum(np.abs(lower), np.abs(upper))
+    s[~(s > 0)] = 1.0
+    Gs = (G @ sp.diags(s)).tocsc()
+    r = np.maximum(abs(Gs).max(axis=1).toarray().ravel(), np.abs(g))
+    r[~(r > 0)] = 1.0
+    Gs = (sp.diags(1.0 / r) @ Gs).tocsc()
+    cm = float(np.abs(c * s).max(initial=0.0)) or 1.0
     lp = highspy.HighsLp()
     lp.num_col_, lp.num_row_ = n, m
-    lp.col_cost_ = c
-    lp.col_lower_ = np.asarray(lower, dtype=float)
-    lp.col_upper_ = np.asarray(upper, dtype=float)
-    lp.row_lower_ = g
+    lp.col_cost_ = c * s / cm
+    lp.col_lower_ = lower / s
+    lp.col_upper_ = upper / s
+    lp.row_lower_ = g / r
     lp.row_upper_ = np.full(m, highspy.kHighsInf)
     lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
-    lp.a_matrix_.start_ = G.indptr
-    lp.a_matrix_.index_ = G.indices
-    lp.a_matrix_.value_ = G.data
+    lp.a_matrix_.start_ = Gs.indptr
+    lp.a_matrix_.index_ = Gs.indices
+    lp.a_matrix_.value_ = Gs.data
     h = highspy.Highs()
     h.setOptionValue("output_flag", False)
     # interior point, then crossover to a vertex (exact multipliers): measured on the
@@ -584,17 +599,24 @@ def solve_box_lp(c, G, g, lower, upper) -> BoxLPResult:
     status = "error"
     if backend == "Optimal":
         sol = h.getSolution()
-        x = np.asarray(sol.col_value, dtype=float)
-        y = np.asarray(sol.row_dual, dtype=float)
-        z = np.asarray(sol.col_dual, dtype=float)
+        x = s * np.asarray(sol.col_value, dtype=float)
+        y = cm * np.asarray(sol.row_dual, dtype=float) / r
+        z = cm * np.asarray(sol.col_dual, dtype=float) / s
         if np.all(np.isfinite(x)) and np.all(np.isfinite(y)) and np.all(np.isfinite(z)):
-            viol = max(float(np.max(g - G @ x, initial=0.0)),
-                       float(np.max(lp.col_lower_ - x, initial=0.0)),
-                       float(np.max(x - lp.col_upper_, initial=0.0)))
-            residuals["primal"] = viol / (1.0 + float(np.abs(g).max(initial=0.0)))
-            dual = float(np.abs(c - G.T @ y - z).max(initial=0.0))
-            residuals["dual"] = (max(dual, float(np.max(-y, initial=0.0)))
-                                 / (1.0 + float(np.abs(c).max(initial=0.0))))
+            # re-checked on the original data, both absolutely (relative to the largest
+            # |g|, |c|) and row by row / column by column in the scales above
+            row = np.maximum(g - G @ x, 0.0)
+            col = np.maximum(np.maximum(lower - x, x - upper), 0.0)
+            residuals["primal"] = max(
+                float(max(row.max(initial=0.0), col.max(initial=0.0)))
+                / (1.0 + float(np.abs(g).max(initial=0.0))),
+                float(max((row / r).max(initial=0.0), (col / s).max(initial=0.0))))
+            dual = np.abs(c - G.T @ y - z)
+            neg = np.maximum(-y, 0.0)
+            residuals["dual"] = max(
+                float(max(dual.max(initial=0.0), neg.max(initial=0.0)))
+                / (1.0 + float(np.abs(c).max(initial=0.0))),
+                float(max((dual * s).max(initial=0.0), (neg * r).max(initial=0.0))) / cm)
             ok = residuals["primal"] <= PRIMAL_RTOL and residuals["dual"] <= DUAL_RTOL
             status = "optimal" if ok else "inaccurate"
         else:
