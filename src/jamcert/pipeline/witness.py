@@ -72,7 +72,7 @@ def rigid_contacts(packing: Packing, v, a, contacts) -> np.ndarray:
     return same & norot
 
 
-def _motion_size(packing: Packing, x) -> float:
+def motion_size(packing: Packing, x) -> float:
     """Largest component of a per-particle motion: translations in particle sizes, rotations."""
     if not x.size:
         return 0.0
@@ -82,7 +82,7 @@ def _motion_size(packing: Packing, x) -> float:
 
 
 def _resolution(packing: Packing) -> float:
-    """The smallest displacement that is motion rather than rounding (`_motion_size` units)."""
+    """The smallest displacement that is motion rather than rounding (`motion_size` units)."""
     size = float(np.mean(packing.bounding_radii))
     ulp = max(float(np.spacing(np.abs(packing.centers).max())) / size, float(np.spacing(np.pi)))
     return max(WITNESS_MIN_DISPLACEMENT, WITNESS_MIN_ULPS * ulp)
@@ -120,7 +120,7 @@ def check_motion(packing: Packing, dof: DOFModel, contacts, Qdot, Qddot=None, *,
     v = dof.expand(Qdot)
     a = dof.expand(Qddot)
     # both terms: neither |Q̇|t nor |Q̈|t²/2 may exceed the displacement the times allow
-    mag = max(_motion_size(packing, v), np.sqrt(_motion_size(packing, a)))
+    mag = max(motion_size(packing, v), np.sqrt(motion_size(packing, a)))
     ci, cj, cn = (np.asarray(x) for x in contacts)
     if not mag > 0:
         return MotionCheck(False, (), (), (), 0.0, "zero velocity", np.zeros(ci.shape[0], dtype=bool))
@@ -136,7 +136,7 @@ def check_motion(packing: Packing, dof: DOFModel, contacts, Qdot, Qddot=None, *,
     mag = mag / max(shrink * min(window, 1.0), 1e-300)
     times = tuple(t0 / mag for t0 in WITNESS_TIMES)
     t = times[-1]
-    moved_by = _motion_size(packing, v * t + 0.5 * a * t * t)
+    moved_by = motion_size(packing, v * t + 0.5 * a * t * t)
     if not moved_by >= _resolution(packing):
         return MotionCheck(False, times, (), (), 1.0 / mag,
                            f"the motion does not move the particles measurably (largest displacement "

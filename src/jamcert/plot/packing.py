@@ -7,7 +7,9 @@ so nothing here touches pyplot's global state or needs a display.
   of each ellipsoid's projection on the xy plane, whose shape matrix is the upper-left
   2 × 2 block of X⁻¹); frozen particles in a different colour.
 * Contacts are segments between the centres (to the periodic image of j when the
-  contact has an image), line width ∝ force when forces are given.
+  contact has an image); with forces, line width ∝ |force| and colour from
+  FORCE_CMAP (0 … max |force|, with a colourbar).
+* Rattlers (a certificate's ``rattlers``) get a marker at their centre.
 * A motion (one row per particle, [translation (d), rotation], as in a certificate's
   ``unjamming_motion["velocity"]``) is drawn as translation arrows and, for the
   rotation about z, a curved arrow around the centre whose sweep ∝ the angular rate.
@@ -18,21 +20,29 @@ from __future__ import annotations
 import os
 
 import numpy as np
+from matplotlib import colormaps
 from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.cm import ScalarMappable
+from matplotlib.colors import Normalize
 from matplotlib.figure import Figure
 from matplotlib.patches import Ellipse, FancyArrowPatch, Polygon
 
-from .io import atomic_write
-from .packing import local_width
-from .tolerances import PLOT_MOTION_RTOL
+from ..io import atomic_write
+from ..packing import local_width
+from ..tolerances import PLOT_MOTION_RTOL
 
-__all__ = ["plot_certificate", "plot_packing", "save_figure"]
+__all__ = ["certificate_parts", "motion_rows", "new_figure", "plot_certificate", "plot_packing",
+           "projected_ellipses", "save_figure"]
 
 #: Colours: mobile particles, frozen particles, contacts, motion arrows.
 MOBILE_COLOR = "#7fc97f"
 FROZEN_COLOR = "#fdc086"
 CONTACT_COLOR = "#d7301f"
 MOTION_COLOR = "#1f4e9c"
+#: Colormap of contact forces (0 … max |f|); its top is the largest force.
+FORCE_CMAP = "plasma"
+#: Rattler marker: style, colour and size (points).
+RATTLER_MARKER, RATTLER_COLOR, RATTLER_SIZE = "X", "#e7298a", 11.0
 
 #: Contact line widths (points): without forces, and the range used for forces.
 CONTACT_WIDTH = 1.0
@@ -46,13 +56,14 @@ ARROW_FRACTION = 0.8
 ARC_MAX_SWEEP = 1.5 * np.pi
 
 
-def _new_figure(figsize=(6.0, 6.0)):
+def new_figure(figsize=(6.0, 6.0)):
+    """A Figure on its own Agg canvas (no pyplot state, no display)."""
     fig = Figure(figsize=figsize)
     FigureCanvasAgg(fig)
     return fig
 
 
-def _projected_ellipses(packing):
+def projected_ellipses(packing):
     """Centres (N, 2), semiaxes (N, 2) and angles (N,) of the xy outlines."""
     P = packing.shape_matrices_inv()[:, :2, :2]
     w, U = np.linalg.eigh(P)  # ascending eigenvalues: U[:, :, 1] is the long axis
@@ -68,7 +79,7 @@ def _contact_arrays(packing, contacts):
         if packing.contacts is not None:
             contacts = packing.contacts
         else:
-            from .geometry.contacts import contact_network
+            from ..geometry.contacts import contact_network
 
             contacts = contact_network(packing)
     if hasattr(contacts, "i") and hasattr(contacts, "image"):
@@ -80,7 +91,8 @@ def _contact_arrays(packing, contacts):
     return i, j, img
 
 
-def _motion_rows(packing, motion):
+def motion_rows(packing, motion):
+    """The (N, d + n_rot) velocity of a motion array or `unjamming_motion` dict, or None."""
     if motion is None:
         return None
     if isinstance(motion, dict):
@@ -97,8 +109,8 @@ def _motion_rows(packing, motion):
     return v
 
 
-def plot_packing(packing, *, contacts=None, forces=None, motion=None, ax=None, title=None,
-                 show_box=True, label=False):
+def plot_packing(packing, *, contacts=None, forces=None, motion=None, rattlers=None, ax=None,
+                 title=None, show_box=True, label=False, colorbar=True):
     """Draw a packing with its contacts, contact forces and a motion.
 
     Parameters
@@ -108,12 +120,15 @@ def plot_packing(packing, *, contacts=None, forces=None, motion=None, ax=None, t
         Default: the packing's explicit contacts, else the detected network.  Pass an
         empty list to draw none.
     forces : (M,) float array, optional
-        One value per contact (e.g. a self-stress); line widths are ∝ force (negative
-        values are drawn dashed, near-zero ones as thin dotted lines).
+        One value per contact (e.g. a self-stress); line widths are ∝ |force| and the
+        colour is FORCE_CMAP at |force| / max |force| (negative values are drawn dashed,
+        near-zero ones as thin dotted lines).
     motion : (N, d + n_rot) float array or dict, optional
         Per-particle velocity [translation, rotation] (a certificate's
         ``unjamming_motion`` dict is accepted; its ``"velocity"`` is drawn).
         Translations become arrows, the z rotation a curved arrow around the centre.
+    rattlers : sequence of int, optional
+        Particles marked as rattlers (Section IV.A): a RATTLER_MARKER at the centre.
     ax : matplotlib Axes, optional
         Draw into this axes; default: a new figure.
     title : str, optional
@@ -121,17 +136,19 @@ def plot_packing(packing, *, contacts=None, forces=None, motion=None, ax=None, t
         Outline the periodic box, if any.
     label : bool
         Write particle indices at the centres.
+    colorbar : bool
+        With forces: add a colourbar of the force scale.
 
     Returns
     -------
     matplotlib.figure.Figure
     """
     if ax is None:
-        fig = _new_figure()
+        fig = new_figure()
         ax = fig.add_subplot(1, 1, 1)
     else:
         fig = ax.figure
-    centers, semi, angle = _projected_ellipses(packing)
+    centers, semi, angle = projected_ellipses(packing)
     frozen = np.asarray(packing.frozen, bool)
     for k in range(packing.n):
         ax.add_patch(Ellipse(
@@ -148,26 +165,42 @@ def plot_packing(packing, *, contacts=None, forces=None, motion=None, ax=None, t
     if ci.size:
         rb = packing.centers[cj] + (img @ packing.box if packing.periodic else 0.0)
         segs = np.stack([packing.centers[ci][:, :2], rb[:, :2]], axis=1)
+        colors = [CONTACT_COLOR] * ci.size
         if forces is not None:
             f = np.asarray(forces, dtype=float)
             if f.shape != (ci.size,):
                 raise ValueError(f"plot_packing: forces must have shape ({ci.size},) "
                                  f"(got {f.shape})")
             fmax = np.abs(f).max()
-            widths = FORCE_WIDTH_MAX * np.abs(f) / fmax if fmax > 0 else np.zeros(ci.size)
-            styles = ["--" if v < 0 else "-" for v in f]
+            scaled = np.abs(f) / fmax if fmax > 0 else np.zeros(ci.size)
+            widths = FORCE_WIDTH_MAX * scaled
+            norm = Normalize(0.0, fmax if fmax > 0 else 1.0)
+            cmap = colormaps[FORCE_CMAP]
+            colors = [cmap(norm(abs(x))) for x in f]
+            styles = ["--" if x < 0 else "-" for x in f]
             # contacts carrying (almost) no force stay visible as thin dotted lines
             weak = widths < ZERO_FORCE_WIDTH
             widths = np.where(weak, ZERO_FORCE_WIDTH, widths)
             styles = [":" if w else st for w, st in zip(weak, styles, strict=True)]
+            if colorbar:
+                fig.colorbar(ScalarMappable(norm=norm, cmap=cmap), ax=ax, shrink=0.8,
+                             label="contact force |f| (PW scaling)")
         else:
             widths = np.full(ci.size, CONTACT_WIDTH)
             styles = ["-"] * ci.size
         for k in range(ci.size):
-            ax.plot(segs[k, :, 0], segs[k, :, 1], color=CONTACT_COLOR, lw=widths[k],
+            ax.plot(segs[k, :, 0], segs[k, :, 1], color=colors[k], lw=widths[k],
                     ls=styles[k], solid_capstyle="round", zorder=3, gid=f"contact-{k}")
 
-    v = _motion_rows(packing, motion)
+    if rattlers is not None and len(rattlers):
+        r = np.asarray(rattlers, dtype=int)
+        if r.min() < 0 or r.max() >= packing.n:
+            raise ValueError(f"plot_packing: rattlers must be particle indices in [0, {packing.n}) "
+                             f"(got {r.tolist()})")
+        ax.plot(centers[r, 0], centers[r, 1], ls="none", marker=RATTLER_MARKER, ms=RATTLER_SIZE,
+                color=RATTLER_COLOR, mec="black", mew=0.5, zorder=6, gid="rattlers")
+
+    v = motion_rows(packing, motion)
     if v is not None:
         _draw_motion(ax, packing, centers, semi, v)
 
@@ -218,14 +251,69 @@ def _draw_motion(ax, packing, centers, semi, v):
             ))
 
 
-def plot_certificate(packing, cert, *, ax=None, title=None):
-    """Draw a packing with a certificate's contacts, self-stress and unjamming motion.
+def certificate_parts(packing, cert):
+    """What a certificate adds to a picture, checked against the packing.
 
     Parameters
     ----------
     packing : Packing
-    cert : Certificate
-        Uses ``cert.contacts``, ``cert.self_stress`` and ``cert.unjamming_motion``.
+    cert : Certificate or dict
+        A :class:`~jamcert.pipeline.certificate.Certificate`, or its JSON dict (the file
+        ``jamcert certify -o C.json`` writes, format ``jamcert.certificate``).
+
+    Returns
+    -------
+    dict
+        ``contacts`` (list of (i, j, image)), ``forces`` ((M,) array or None),
+        ``motion`` (the ``unjamming_motion`` dict or None), ``rattlers`` (list of int),
+        ``title`` (verdict, order, evidence).
+
+    Raises
+    ------
+    ValueError
+        A field that does not fit the packing (named, with the value).
+    """
+    get = cert.get if isinstance(cert, dict) else (lambda key, default=None: getattr(cert, key, default))
+    if isinstance(cert, dict) and cert.get("format") != "jamcert.certificate":
+        raise ValueError(f"certificate: format must be 'jamcert.certificate' (got {cert.get('format')!r})")
+    contacts = get("contacts") or []
+    d = packing.dim
+    rows = []
+    for c in contacts:
+        i, j = int(c[0]), int(c[1])
+        if not (0 <= i < packing.n and 0 <= j < packing.n):
+            raise ValueError(f"certificate: contacts names particle {max(i, j)} but the packing has "
+                             f"{packing.n} (got {list(c)!r}): is it the certificate of this packing?")
+        img = tuple(int(x) for x in c[2]) if len(c) > 2 and c[2] is not None else (0,) * d
+        rows.append((i, j, img))
+    forces = get("self_stress")
+    if forces is not None:
+        forces = np.asarray(forces, dtype=float)
+        if forces.shape != (len(rows),):
+            raise ValueError(f"certificate: self_stress has {forces.size} entries for {len(rows)} contacts")
+    motion = get("unjamming_motion")
+    if motion is not None:
+        v = np.asarray(motion.get("velocity"), dtype=float)
+        if v.shape != (packing.n, local_width(d)):
+            raise ValueError(f"certificate: unjamming_motion.velocity has shape {v.shape}, the packing "
+                             f"needs ({packing.n}, {local_width(d)})")
+    rattlers = [int(r) for r in (get("rattlers") or [])]
+    if any(not 0 <= r < packing.n for r in rattlers):
+        raise ValueError(f"certificate: rattlers must be particle indices < {packing.n} (got {rattlers})")
+    order = get("order")
+    title = f"{get('verdict')} (order {order}, {get('evidence')})" if order else f"{get('verdict')}"
+    return {"contacts": rows, "forces": forces, "motion": motion, "rattlers": rattlers, "title": title}
+
+
+def plot_certificate(packing, cert, *, ax=None, title=None):
+    """Draw a packing with a certificate's contacts, self-stress, rattlers and unjamming motion.
+
+    Parameters
+    ----------
+    packing : Packing
+    cert : Certificate or dict
+        Uses ``contacts``, ``self_stress``, ``rattlers`` and ``unjamming_motion``
+        (:func:`certificate_parts`; a dict is the certificate's JSON).
     ax : matplotlib Axes, optional
     title : str, optional
         Default: the verdict, order and evidence.
@@ -234,14 +322,10 @@ def plot_certificate(packing, cert, *, ax=None, title=None):
     -------
     matplotlib.figure.Figure
     """
-    if title is None:
-        title = f"{cert.verdict} (order {cert.order}, {cert.evidence})"
-    contacts = cert.contacts if cert.contacts is not None else None
-    forces = cert.self_stress
-    if forces is not None and contacts is not None and len(forces) != len(contacts):
-        forces = None
-    return plot_packing(packing, contacts=contacts, forces=forces,
-                        motion=cert.unjamming_motion, ax=ax, title=title)
+    parts = certificate_parts(packing, cert)
+    return plot_packing(packing, contacts=parts["contacts"], forces=parts["forces"],
+                        motion=parts["motion"], rattlers=parts["rattlers"], ax=ax,
+                        title=parts["title"] if title is None else title)
 
 
 def save_figure(fig, path, *, dpi=150):
