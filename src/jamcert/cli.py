@@ -106,6 +106,7 @@ def build_parser():
 
     sub.add_parser("scenes", parents=[debug], help="list the built-in scenes",
                    description="List the built-in scenes with their expected verdicts.")
+    _add_plot_parser(sub, debug)
     from .md.cli import add_generate_parser
     from .warmup import add_warmup_parser
 
@@ -295,6 +296,128 @@ def _cmd_convert(args):
     where = f" frame {frame}" if frame is not None else ""
     print(f"{args.input} ({fmt_in.name}{where}) -> {args.output} ({fmt_out.name}): {p.n} particles, "
           f"{p.dim}D, {'periodic' if p.periodic else 'no box'}, {int(p.frozen.sum())} frozen")
+    return EXIT_OK
+
+
+
+# --------------------------------------------------------------------------- jamcert plot
+def _add_plot_parser(sub, debug):
+    """``jamcert plot FILE [--certificate C.json] [--animate A.gif] [--basin] -o OUT.png``."""
+    from .plot.basin import COORDINATES
+
+    names = sorted(set(COORDINATES[2] + COORDINATES[3]))
+    p = sub.add_parser("plot", parents=[debug], help="draw a packing, its forces, motion and jamming basin",
+                       description="Draw a packing with its contact network; with a certificate its "
+                       "forces (width and colour), rattlers and unjamming motion; optionally an "
+                       "animation of the motion and the map of delta~ of Eq. (28) (docs/pictures.md). "
+                       "Files are written atomically; the format comes from the extension.")
+    src = p.add_mutually_exclusive_group(required=True)
+    src.add_argument("file", nargs="?", help="packing file (any format of docs/formats.md)")
+    src.add_argument("--scene", help="a built-in scene (see `jamcert scenes`)")
+    _add_read_options(p, "--format")
+    p.add_argument("--certificate", metavar="C.json", help="a certificate from `jamcert certify -o C.json`")
+    p.add_argument("-o", "--output", metavar="OUT.png", help="the picture (.png, .svg, .pdf, ...)")
+    p.add_argument("--animate", metavar="A.gif", help="an animation of the certificate's unjamming motion "
+                   "(.gif; .mp4 when ffmpeg is present)")
+    p.add_argument("--frames", type=int, default=40, help="frames of the animation (default 40)")
+    p.add_argument("--basin", action="store_true", help="add the map of delta~ (Eq. 28) of the one "
+                   "mobile particle beside the packing")
+    p.add_argument("--basin-axes", default="x,y", metavar="A,B",
+                   help=f"the slice of the basin map, two of {', '.join(names)} (default x,y)")
+    p.add_argument("--extent", type=float, default=None, metavar="E",
+                   help="the basin map spans [-E, E] on each axis (default 0.05 of the particle size, "
+                        "0.3 rad for rotations)")
+    p.add_argument("--delta", type=float, default=None, metavar="D",
+                   help="fill the jamming basin J(D) = {delta~ <= D} on the map")
+    p.add_argument("--axis", choices=("x", "y", "z"), default="z",
+                   help="3D packings: the axis they are projected along (default z)")
+    p.set_defaults(handler=_cmd_plot)
+
+
+def _check_plot_args(args):
+    from .plot import ANIMATION_EXTS
+    from .plot.basin import COORDINATES
+
+    if not args.output and not args.animate:
+        raise InvalidPackingError("jamcert plot: nothing to write: give -o OUT.png and/or --animate A.gif")
+    _check_output("--output", args.output, FIGURE_EXTS)
+    _check_output("--animate", args.animate, tuple(ANIMATION_EXTS))
+    if args.animate and not args.certificate:
+        raise _bad("--animate", "needs --certificate C.json with an unjamming motion "
+                   "(`jamcert certify FILE -o C.json`)", args.animate)
+    if args.frames < 2:
+        raise _bad("--frames", "must be >= 2", args.frames)
+    axes = tuple(a.strip() for a in args.basin_axes.split(","))
+    known = set(COORDINATES[2] + COORDINATES[3])
+    if len(axes) != 2 or not set(axes) <= known or axes[0] == axes[1]:
+        raise _bad("--basin-axes", f"must be two different names of {', '.join(sorted(known))}",
+                   args.basin_axes)
+    for option, value in (("--extent", args.extent), ("--delta", args.delta)):
+        if value is not None and not (math.isfinite(value) and value > 0):
+            raise _bad(option, "must be a finite number > 0", value)
+    return axes
+
+
+def _read_certificate(path, packing):
+    """The certificate JSON of ``jamcert certify -o``, checked against the packing."""
+    import json
+
+    from .plot import certificate_parts
+
+    try:
+        with open(path, encoding="utf-8") as fh:
+            cert = json.load(fh)
+    except json.JSONDecodeError as exc:
+        raise _bad("--certificate", f"not JSON ({exc.msg} at line {exc.lineno})", path) from None
+    if not isinstance(cert, dict):
+        raise _bad("--certificate", "not a certificate (a JSON object of format jamcert.certificate)", path)
+    try:
+        certificate_parts(packing, cert)
+    except (ValueError, TypeError, AttributeError) as exc:
+        raise InvalidPackingError(f"--certificate {path}: {exc}") from None
+    return cert
+
+
+def _cmd_plot(args):
+    """Draw, animate and map a packing; every file atomic, one line per file on stdout."""
+    from .plot import animate_motion, basin_map, plot_basin, plot_certificate, plot_packing, save_figure
+    from .plot.packing import new_figure
+
+    axes = _check_plot_args(args)
+    packing = _load(args)[0]
+    if packing.dim == 2 and args.axis != "z":
+        raise _bad("--axis", "projects 3D packings; this one is 2D", args.axis)
+    cert = _read_certificate(args.certificate, packing) if args.certificate else None
+    written = []
+    if args.output:
+        fig = new_figure((11.0, 5.0) if args.basin else (6.0, 6.0))
+        ax = fig.add_subplot(1, 2 if args.basin else 1, 1)
+        if cert is not None:
+            plot_certificate(packing, cert, ax=ax, axis=args.axis)
+        else:
+            plot_packing(packing, ax=ax, axis=args.axis)
+        if args.basin:
+            size = float(packing.bounding_radii.min())
+            rot = [a for a in axes if a in ("theta", "phi_x", "phi_y", "phi_z")]
+            ext = args.extent if args.extent is not None else [0.3 if a in rot else 0.05 * size for a in axes]
+            try:
+                bm = basin_map(packing, axes=axes, extent=ext, n=201)
+            except ValueError as exc:
+                raise _bad("--basin", str(exc), args.file or args.scene) from None
+            plot_basin(bm, ax=fig.add_subplot(1, 2, 2), delta=args.delta)
+        save_figure(fig, args.output)
+        written.append(args.output)
+    if args.animate:
+        motion = cert.get("unjamming_motion")
+        if motion is None:
+            raise _bad("--animate", f"the certificate has no unjamming motion (verdict {cert.get('verdict')})",
+                       args.certificate)
+        try:
+            animate_motion(packing, motion, args.animate, frames=args.frames)
+        except ValueError as exc:
+            raise _bad("--animate", str(exc), args.animate) from None
+        written.append(args.animate)
+    print(f"{args.file or args.scene}: {packing.n} particles, {packing.dim}D -> {', '.join(written)}")
     return EXIT_OK
 
 

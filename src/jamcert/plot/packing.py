@@ -63,13 +63,31 @@ def new_figure(figsize=(6.0, 6.0)):
     return fig
 
 
-def projected_ellipses(packing):
-    """Centres (N, 2), semiaxes (N, 2) and angles (N,) of the xy outlines."""
-    P = packing.shape_matrices_inv()[:, :2, :2]
+#: The picture plane of a 3D packing projected along an axis: its two coordinates, and
+#: the index of the rotation (about the projection axis) drawn as an arc.
+PLANES = {"z": ((0, 1), 2), "y": ((2, 0), 1), "x": ((1, 2), 0)}
+
+
+def _plane(packing, axis):
+    if axis not in PLANES:
+        raise ValueError(f"plot_packing: axis must be one of {', '.join(PLANES)} (got {axis!r})")
+    if packing.dim == 2 and axis != "z":
+        raise ValueError(f"plot_packing: axis projects 3D packings; this one is 2D (got {axis!r})")
+    return PLANES[axis]
+
+
+def projected_ellipses(packing, axis="z"):
+    """Centres (N, 2), semiaxes (N, 2) and angles (N,) of the outlines in the picture plane.
+
+    The shadow of {x | xᵀ X x ≤ 1} along an axis is the ellipse whose inverse shape
+    matrix is the 2 × 2 block of X⁻¹ on the other two coordinates.
+    """
+    (a, b), _ = _plane(packing, axis)
+    P = packing.shape_matrices_inv()[:, [a, b]][:, :, [a, b]]
     w, U = np.linalg.eigh(P)  # ascending eigenvalues: U[:, :, 1] is the long axis
     semi = np.sqrt(np.maximum(w[:, ::-1], 0.0))
     angle = np.arctan2(U[:, 1, 1], U[:, 0, 1])
-    return packing.centers[:, :2], semi, angle
+    return packing.centers[:, [a, b]], semi, angle
 
 
 def _contact_arrays(packing, contacts):
@@ -110,7 +128,7 @@ def motion_rows(packing, motion):
 
 
 def plot_packing(packing, *, contacts=None, forces=None, motion=None, rattlers=None, ax=None,
-                 title=None, show_box=True, label=False, colorbar=True):
+                 title=None, show_box=True, label=False, colorbar=True, axis="z"):
     """Draw a packing with its contacts, contact forces and a motion.
 
     Parameters
@@ -138,6 +156,9 @@ def plot_packing(packing, *, contacts=None, forces=None, motion=None, rattlers=N
         Write particle indices at the centres.
     colorbar : bool
         With forces: add a colourbar of the force scale.
+    axis : {"z", "y", "x"}
+        3D packings: the axis they are projected along (the picture plane is (x, y),
+        (z, x) or (y, z)); the rotation about it is drawn as an arc.
 
     Returns
     -------
@@ -148,7 +169,8 @@ def plot_packing(packing, *, contacts=None, forces=None, motion=None, rattlers=N
         ax = fig.add_subplot(1, 1, 1)
     else:
         fig = ax.figure
-    centers, semi, angle = projected_ellipses(packing)
+    (pa, pb), rot_index = _plane(packing, axis)
+    centers, semi, angle = projected_ellipses(packing, axis)
     frozen = np.asarray(packing.frozen, bool)
     for k in range(packing.n):
         ax.add_patch(Ellipse(
@@ -164,7 +186,7 @@ def plot_packing(packing, *, contacts=None, forces=None, motion=None, rattlers=N
     ci, cj, img = _contact_arrays(packing, contacts)
     if ci.size:
         rb = packing.centers[cj] + (img @ packing.box if packing.periodic else 0.0)
-        segs = np.stack([packing.centers[ci][:, :2], rb[:, :2]], axis=1)
+        segs = np.stack([packing.centers[ci][:, [pa, pb]], rb[:, [pa, pb]]], axis=1)
         colors = [CONTACT_COLOR] * ci.size
         if forces is not None:
             f = np.asarray(forces, dtype=float)
@@ -202,10 +224,10 @@ def plot_packing(packing, *, contacts=None, forces=None, motion=None, rattlers=N
 
     v = motion_rows(packing, motion)
     if v is not None:
-        _draw_motion(ax, packing, centers, semi, v)
+        _draw_motion(ax, packing, centers, semi, v, (pa, pb), rot_index)
 
     if packing.periodic and show_box:
-        B = packing.box[:2, :2]
+        B = packing.box[[pa, pb]][:, [pa, pb]]
         corners = np.array([[0, 0], B[0], B[0] + B[1], B[1]])
         ax.add_patch(Polygon(corners, closed=True, fill=False, ls="--", ec="0.4", lw=0.8,
                              zorder=0, gid="box"))
@@ -220,10 +242,10 @@ def plot_packing(packing, *, contacts=None, forces=None, motion=None, rattlers=N
     return fig
 
 
-def _draw_motion(ax, packing, centers, semi, v):
+def _draw_motion(ax, packing, centers, semi, v, plane, rot_index):
     d = packing.dim
-    trans = v[:, :2]
-    rot = v[:, d + 2] if d == 3 else v[:, d]  # rotation about z
+    trans = v[:, list(plane)]
+    rot = v[:, d + rot_index] if d == 3 else v[:, d]  # rotation about the projection axis
     size = float(np.median(semi[:, 0]))
     # components below PLOT_MOTION_RTOL of the whole motion are rounding noise: not drawn
     floor = PLOT_MOTION_RTOL * np.abs(v).max()
@@ -305,7 +327,7 @@ def certificate_parts(packing, cert):
     return {"contacts": rows, "forces": forces, "motion": motion, "rattlers": rattlers, "title": title}
 
 
-def plot_certificate(packing, cert, *, ax=None, title=None):
+def plot_certificate(packing, cert, *, ax=None, title=None, axis="z"):
     """Draw a packing with a certificate's contacts, self-stress, rattlers and unjamming motion.
 
     Parameters
@@ -317,6 +339,8 @@ def plot_certificate(packing, cert, *, ax=None, title=None):
     ax : matplotlib Axes, optional
     title : str, optional
         Default: the verdict, order and evidence.
+    axis : {"z", "y", "x"}
+        3D packings: the projection axis (:func:`plot_packing`).
 
     Returns
     -------
@@ -325,7 +349,7 @@ def plot_certificate(packing, cert, *, ax=None, title=None):
     parts = certificate_parts(packing, cert)
     return plot_packing(packing, contacts=parts["contacts"], forces=parts["forces"],
                         motion=parts["motion"], rattlers=parts["rattlers"], ax=ax,
-                        title=parts["title"] if title is None else title)
+                        title=parts["title"] if title is None else title, axis=axis)
 
 
 def save_figure(fig, path, *, dpi=150):
