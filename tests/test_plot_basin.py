@@ -51,16 +51,17 @@ def test_fig7_basin_is_the_closed_curved_triangle():
     bm = plot.basin_map(p, extent=0.06, n=401)
     comp, closed = _component_at_centre(bm.basin(delta))
     assert closed
-    assert comp.sum() * bm.cell_area() == pytest.approx(area, rel=0.02)
+    # the grid's area is within 0.1% of the arcs' (measured 0.07%); the straight triangle of
+    # the linearised Eq. (29) is 1% smaller, so this tolerance tells the two apart
+    assert comp.sum() * bm.cell_area() == pytest.approx(area, rel=0.004)
     # the lowest vertex lies on −y at distance t (fixed disks at 90°, 210°, 330°)
     h = bm.w[1] - bm.w[0]
     rows, cols = np.nonzero(comp)
     assert bm.w[rows.min()] == pytest.approx(-t, abs=1.5 * h)
     assert bm.u[cols[rows == rows.min()]].mean() == pytest.approx(0.0, abs=1.5 * h)
-    # J(δ) contains the linearised triangle of Eq. (29) and is larger than it by the arcs:
-    # A^T ΔQ ≥ −2δ·(2R)²/… reduces for equal disks to n_k·x ≤ 2Rδ, a triangle of inradius 2Rδ
+    # the linearised Eq. (29) for equal disks, n_k·x ≤ 2Rδ: a triangle of inradius 2Rδ
     lin_area = 3 * np.sqrt(3) * (2 * delta) ** 2
-    assert area > lin_area
+    assert abs(comp.sum() * bm.cell_area() / lin_area - 1) > 0.008
 
 
 def test_fig8_basin_is_a_closed_banana():
