@@ -115,3 +115,28 @@ def test_basin_picture_fills_the_basin():
     px = img[int(fig.canvas.get_width_height()[1] - y), int(x)]
     np.testing.assert_allclose(px, 255 * np.array(to_rgb("#08306b")), atol=3)
     assert len(fig.axes) == 2  # the colourbar
+
+
+def _spans(p, axes, extent, delta, n=241):
+    bm = plot.basin_map(p, axes=axes, extent=extent, n=n)
+    comp, closed = _component_at_centre(bm.basin(delta))
+    assert closed
+    rows, cols = np.nonzero(comp)
+    return np.ptp(bm.u[cols]), np.ptp(bm.w[rows])
+
+
+def test_basin_extents_scale_like_the_paper_says():
+    # Section VII.B: along the floppy mode the basin grows like √δ, across it like δ;
+    # the disk (no floppy mode, Section VII.A) like δ both ways.  δ → δ/4 below.
+    p = scenes.fig5()
+    point = scenes.fig5_point(2.0)
+    v = np.array([point[1], -point[0], 1.0])
+    big = _spans(p, (v, "x"), (0.3, 0.08), 0.0035)
+    small = _spans(p, (v, "x"), (0.15, 0.02), 0.0035 / 4)
+    along, across = big[0] / small[0], big[1] / small[1]
+    assert 1.7 < along < 2.4, along    # measured 1.97
+    assert 3.4 < across < 4.6, across  # measured 4.1
+    disk = scenes.disk_among_three()
+    big = _spans(disk, ("x", "y"), 0.06, 0.01)
+    small = _spans(disk, ("x", "y"), 0.015, 0.0025)
+    np.testing.assert_allclose(np.divide(big, small), 4.0, rtol=0.1)

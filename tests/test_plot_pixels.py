@@ -157,6 +157,15 @@ def test_animation_refusals(tmp_path):
         plot.animate_motion(p, np.zeros((p.n, 3)), tmp_path / "m.gif")
     with pytest.raises(ValueError, match="velocity"):
         plot.animate_motion(p, np.ones((p.n, 2)), tmp_path / "m.gif")
+    from matplotlib import animation
+
+    if not animation.writers.is_available("ffmpeg"):
+        with pytest.raises(ValueError, match="ffmpeg"):
+            plot.animate_motion(p, np.ones((p.n, 3)), tmp_path / "m.mp4")
+    else:  # a machine with ffmpeg writes the MP4
+        plot.animate_motion(p, np.ones((p.n, 3)), tmp_path / "m.mp4", frames=3).path
+        assert (tmp_path / "m.mp4").stat().st_size > 0
+        (tmp_path / "m.mp4").unlink()
     assert list(tmp_path.iterdir()) == []
 
 
@@ -171,3 +180,26 @@ def test_3d_projection_axis():
         np.testing.assert_allclose(e.center, p.centers[0, [a, b]])
     with pytest.raises(ValueError, match="axis"):
         plot.plot_packing(scenes.fig5(), axis="x")
+
+
+def test_3d_shadow_matches_brute_force_support():
+    from jamcert.packing import Packing
+
+    rng = np.random.default_rng(3)
+    q = rng.normal(size=4)
+    q /= np.linalg.norm(q)
+    p = Packing(dim=3, centers=[[0.0, 0.0, 0.0]], semiaxes=[[2.0, 1.2, 0.5]], orientations=[q])
+    # brute force: surface points R diag(a) s, projected, their support along directions u
+    s = rng.normal(size=(200000, 3))
+    s /= np.linalg.norm(s, axis=1, keepdims=True)
+    pts = (p.rotations[0] @ (p.semiaxes[0][:, None] * s.T)).T
+    for axis, (a, b) in (("z", (0, 1)), ("y", (2, 0)), ("x", (1, 2))):
+        e = plot.plot_packing(p, contacts=[], axis=axis).axes[0].patches[0]
+        th = np.radians(e.angle)
+        R = np.array([[np.cos(th), -np.sin(th)], [np.sin(th), np.cos(th)]])
+        half = np.array([e.width, e.height]) / 2
+        for phi in np.linspace(0, np.pi, 7):
+            u = np.array([np.cos(phi), np.sin(phi)])
+            support = np.linalg.norm(half * (R.T @ u))  # of the drawn ellipse
+            brute = (pts[:, [a, b]] @ u).max()
+            assert support == pytest.approx(brute, rel=2e-3), (axis, phi)

@@ -410,7 +410,8 @@ def _cmd_plot(args):
     if args.animate:
         motion = cert.get("unjamming_motion")
         if motion is None:
-            raise _bad("--animate", f"the certificate has no unjamming motion (verdict {cert.get('verdict')})",
+            verdict = cert.get("verdict")
+            raise _bad("--animate", f"the certificate has no unjamming motion (verdict {verdict})",
                        args.certificate)
         try:
             animate_motion(packing, motion, args.animate, frames=args.frames)
