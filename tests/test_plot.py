@@ -130,3 +130,20 @@ def test_examples_run(tmp_path, script, expect):
     for text in expect:
         assert text in res.stdout
     assert out.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_certificate_floppy_mode_is_the_rotation_about_I():
+    from jamcert.pipeline.certify import certify
+
+    p = scenes.fig5()
+    cert = certify(p)
+    fig = plot.plot_certificate(p, cert)
+    arrows = _by_gid(fig, "floppy-0-translation-")
+    assert len(arrows) == 1 and len(_by_gid(fig, "floppy-0-rotation-head-")) == 1
+    # the floppy mode of Fig. 5 is the rotation about I: translation ∝ (I_y, −I_x) per unit rate
+    point = scenes.fig5_point(2.0)
+    mode = plot.certificate_parts(p, cert)["floppy"][0, 0]
+    np.testing.assert_allclose(mode[:2] / mode[2], [point[1], -point[0]], atol=1e-8)
+    # the JSON dict holds no floppy basis: nothing drawn, and False turns them off
+    assert not _by_gid(plot.plot_certificate(p, cert.to_dict()), "floppy-")
+    assert not _by_gid(plot.plot_certificate(p, cert, floppy=False), "floppy-")

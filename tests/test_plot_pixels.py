@@ -163,7 +163,7 @@ def test_animation_refusals(tmp_path):
         with pytest.raises(ValueError, match="ffmpeg"):
             plot.animate_motion(p, np.ones((p.n, 3)), tmp_path / "m.mp4")
     else:  # a machine with ffmpeg writes the MP4
-        plot.animate_motion(p, np.ones((p.n, 3)), tmp_path / "m.mp4", frames=3).path
+        plot.animate_motion(p, np.ones((p.n, 3)), tmp_path / "m.mp4", frames=3)
         assert (tmp_path / "m.mp4").stat().st_size > 0
         (tmp_path / "m.mp4").unlink()
     assert list(tmp_path.iterdir()) == []

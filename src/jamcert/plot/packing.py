@@ -39,6 +39,10 @@ MOBILE_COLOR = "#7fc97f"
 FROZEN_COLOR = "#fdc086"
 CONTACT_COLOR = "#d7301f"
 MOTION_COLOR = "#1f4e9c"
+#: Floppy modes (directions that keep every contact at first order): drawn dashed, in this colour.
+FLOPPY_COLOR = "#252525"
+#: A certificate's floppy modes are drawn when it has at most this many (more only clutter).
+FLOPPY_SHOWN = 2
 #: Colormap of contact forces (0 … max |f|); its top is the largest force.
 FORCE_CMAP = "plasma"
 #: Rattler marker: style, colour and size (points).
@@ -127,8 +131,8 @@ def motion_rows(packing, motion):
     return v
 
 
-def plot_packing(packing, *, contacts=None, forces=None, motion=None, rattlers=None, ax=None,
-                 title=None, show_box=True, label=False, colorbar=True, axis="z"):
+def plot_packing(packing, *, contacts=None, forces=None, motion=None, rattlers=None, floppy=None,
+                 ax=None, title=None, show_box=True, label=False, colorbar=True, axis="z"):
     """Draw a packing with its contacts, contact forces and a motion.
 
     Parameters
@@ -147,6 +151,9 @@ def plot_packing(packing, *, contacts=None, forces=None, motion=None, rattlers=N
         Translations become arrows, the z rotation a curved arrow around the centre.
     rattlers : sequence of int, optional
         Particles marked as rattlers (Section IV.A): a RATTLER_MARKER at the centre.
+    floppy : (N, d + n_rot) float array or sequence of them, optional
+        Floppy modes (Section V.A.2), drawn like ``motion`` but dashed in FLOPPY_COLOR
+        (gids ``floppy-{m}-translation-{k}`` …).
     ax : matplotlib Axes, optional
         Draw into this axes; default: a new figure.
     title : str, optional
@@ -225,6 +232,11 @@ def plot_packing(packing, *, contacts=None, forces=None, motion=None, rattlers=N
     v = motion_rows(packing, motion)
     if v is not None:
         _draw_motion(ax, packing, centers, semi, v, (pa, pb), rot_index)
+    if floppy is not None:
+        modes = np.asarray(floppy, dtype=float)
+        for m, mode in enumerate(modes[None] if modes.ndim == 2 else modes):
+            _draw_motion(ax, packing, centers, semi, motion_rows(packing, mode), (pa, pb), rot_index,
+                         color=FLOPPY_COLOR, ls="--", prefix=f"floppy-{m}-")
 
     if packing.periodic and show_box:
         B = packing.box[[pa, pb]][:, [pa, pb]]
@@ -242,7 +254,7 @@ def plot_packing(packing, *, contacts=None, forces=None, motion=None, rattlers=N
     return fig
 
 
-def _draw_motion(ax, packing, centers, semi, v, plane, rot_index):
+def _draw_motion(ax, packing, centers, semi, v, plane, rot_index, color=MOTION_COLOR, ls="-", prefix=""):
     d = packing.dim
     trans = v[:, list(plane)]
     rot = v[:, d + rot_index] if d == 3 else v[:, d]  # rotation about the projection axis
@@ -255,7 +267,7 @@ def _draw_motion(ax, packing, centers, semi, v, plane, rot_index):
         for k in np.flatnonzero(tlen > floor):
             ax.add_patch(FancyArrowPatch(
                 centers[k], centers[k] + scale * trans[k], arrowstyle="-|>", mutation_scale=10,
-                color=MOTION_COLOR, lw=1.5, zorder=4, gid=f"translation-{k}",
+                color=color, lw=1.5, ls=ls, zorder=4, gid=f"{prefix}translation-{k}",
             ))
     rmax = np.abs(rot).max()
     if rmax > floor:
@@ -264,12 +276,12 @@ def _draw_motion(ax, packing, centers, semi, v, plane, rot_index):
             sweep = ARC_MAX_SWEEP * rot[k] / rmax
             t = np.pi / 2 - sweep / 2 + np.linspace(0.0, sweep, 40)
             arc = centers[k] + rad * np.column_stack([np.cos(t), np.sin(t)])
-            ax.plot(arc[:-1, 0], arc[:-1, 1], color=MOTION_COLOR, lw=1.2, zorder=4,
-                    gid=f"rotation-{k}")
+            ax.plot(arc[:-1, 0], arc[:-1, 1], color=color, lw=1.2, ls=ls, zorder=4,
+                    gid=f"{prefix}rotation-{k}")
             # arrowhead on the last piece, pointing in the sense of rotation
             ax.add_patch(FancyArrowPatch(
-                arc[-3], arc[-1], arrowstyle="-|>", mutation_scale=9, color=MOTION_COLOR,
-                lw=1.2, zorder=4, gid=f"rotation-head-{k}",
+                arc[-3], arc[-1], arrowstyle="-|>", mutation_scale=9, color=color,
+                lw=1.2, zorder=4, gid=f"{prefix}rotation-head-{k}",
             ))
 
 
@@ -288,7 +300,9 @@ def certificate_parts(packing, cert):
     dict
         ``contacts`` (list of (i, j, image)), ``forces`` ((M,) array or None),
         ``motion`` (the ``unjamming_motion`` dict or None), ``rattlers`` (list of int),
-        ``title`` (verdict, order, evidence).
+        ``floppy`` ((k, N, d + n_rot) array of the floppy modes, in the user's units, or
+        None: only a Certificate object holds its floppy basis, in ``details``), ``title``
+        (verdict, order, evidence).
 
     Raises
     ------
@@ -324,10 +338,25 @@ def certificate_parts(packing, cert):
         raise ValueError(f"certificate: rattlers must be particle indices < {packing.n} (got {rattlers})")
     order = get("order")
     title = f"{get('verdict')} (order {order}, {get('evidence')})" if order else f"{get('verdict')}"
-    return {"contacts": rows, "forces": forces, "motion": motion, "rattlers": rattlers, "title": title}
+    return {"contacts": rows, "forces": forces, "motion": motion, "rattlers": rattlers,
+            "floppy": _floppy_modes(packing, cert), "title": title}
 
 
-def plot_certificate(packing, cert, *, ax=None, title=None, axis="z"):
+def _floppy_modes(packing, cert):
+    """The floppy basis V of a Certificate object as per-particle rows (k, N, d + n_rot)."""
+    details = getattr(cert, "details", None) or {}
+    V, dof = details.get("floppy_basis"), details.get("dof")
+    if V is None or dof is None or np.ndim(V) != 2 or V.shape[1] == 0:
+        return None
+    rows = np.moveaxis(dof.expand(np.asarray(V, dtype=float)), -1, 0)
+    if rows.shape[1] != packing.n:
+        return None
+    # the certifier works in lengths / length_unit: translations back to the user's units
+    rows[:, :, :packing.dim] *= float(cert.checks.get("length_unit", 1.0))
+    return rows
+
+
+def plot_certificate(packing, cert, *, ax=None, title=None, axis="z", floppy="auto"):
     """Draw a packing with a certificate's contacts, self-stress, rattlers and unjamming motion.
 
     Parameters
@@ -341,14 +370,20 @@ def plot_certificate(packing, cert, *, ax=None, title=None, axis="z"):
         Default: the verdict, order and evidence.
     axis : {"z", "y", "x"}
         3D packings: the projection axis (:func:`plot_packing`).
+    floppy : {"auto", True, False}
+        Draw the floppy modes (a Certificate object only): ``"auto"`` when there are at
+        most FLOPPY_SHOWN of them.
 
     Returns
     -------
     matplotlib.figure.Figure
     """
     parts = certificate_parts(packing, cert)
+    modes = parts["floppy"]
+    if modes is not None and (floppy is False or (floppy == "auto" and len(modes) > FLOPPY_SHOWN)):
+        modes = None
     return plot_packing(packing, contacts=parts["contacts"], forces=parts["forces"],
-                        motion=parts["motion"], rattlers=parts["rattlers"], ax=ax,
+                        motion=parts["motion"], rattlers=parts["rattlers"], floppy=modes, ax=ax,
                         title=parts["title"] if title is None else title, axis=axis)
 
 
