@@ -147,3 +147,8 @@ def test_certificate_floppy_mode_is_the_rotation_about_I():
     # the JSON dict holds no floppy basis: nothing drawn, and False turns them off
     assert not _by_gid(plot.plot_certificate(p, cert.to_dict()), "floppy-")
     assert not _by_gid(plot.plot_certificate(p, cert, floppy=False), "floppy-")
+    flexible = scenes.fig5_flexible()
+    fcert = certify(flexible)
+    assert fcert.unjamming_motion is not None and fcert.n_floppy == 1
+    assert not _by_gid(plot.plot_certificate(flexible, fcert), "floppy-")  # the motion is drawn
+    assert _by_gid(plot.plot_certificate(flexible, fcert, floppy=True), "floppy-0-translation-")

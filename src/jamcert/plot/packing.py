@@ -372,7 +372,8 @@ def plot_certificate(packing, cert, *, ax=None, title=None, axis="z", floppy="au
         3D packings: the projection axis (:func:`plot_packing`).
     floppy : {"auto", True, False}
         Draw the floppy modes (a Certificate object only): ``"auto"`` when there are at
-        most FLOPPY_SHOWN of them.
+        most FLOPPY_SHOWN of them and no unjamming motion is drawn (a second-order motion
+        starts along a floppy mode: the arrows would coincide).
 
     Returns
     -------
@@ -380,8 +381,10 @@ def plot_certificate(packing, cert, *, ax=None, title=None, axis="z", floppy="au
     """
     parts = certificate_parts(packing, cert)
     modes = parts["floppy"]
-    if modes is not None and (floppy is False or (floppy == "auto" and len(modes) > FLOPPY_SHOWN)):
-        modes = None
+    if modes is not None:
+        crowded = len(modes) > FLOPPY_SHOWN or parts["motion"] is not None
+        if floppy is False or (floppy == "auto" and crowded):
+            modes = None
     return plot_packing(packing, contacts=parts["contacts"], forces=parts["forces"],
                         motion=parts["motion"], rattlers=parts["rattlers"], floppy=modes, ax=ax,
                         title=parts["title"] if title is None else title, axis=axis)
