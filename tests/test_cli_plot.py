@@ -71,7 +71,21 @@ def test_plot_certificate_of_another_packing(tmp_path, flexible, capsys):
     jam = tmp_path / "j.json"
     certify(scenes.fig5()).save(jam)
     write_packing(scenes.fig5(), tmp_path / "f5.json")
-    assert cli.main(["plot", str(tmp_path / "f5.json"), "--certificate", str(jam), "--animate",
-                     str(tmp_path / "x.gif")]) == 2
+    assert cli.main(["plot", str(tmp_path / "f5.json"), "--certificate", str(jam), "-o",
+                     str(tmp_path / "x.png"), "--animate", str(tmp_path / "x.gif")]) == 2
     assert "no unjamming motion" in capsys.readouterr().err
     assert not (tmp_path / "x.gif").exists() and not (tmp_path / "x.png").exists()
+
+
+def test_plot_reads_other_formats(tmp_path, capsys):
+    from PIL import Image
+
+    data = tmp_path / "p.data"  # LAMMPS data, atom_style ellipsoid (docs/formats.md)
+    write_packing(scenes.fig5().replace(contacts=None), data)
+    out = tmp_path / "p.png"
+    assert cli.main(["plot", str(data), "--dim", "2", "-o", str(out)]) == 0
+    assert Image.open(out).size[0] > 100
+    sphere = tmp_path / "s.json"
+    write_packing(scenes.sphere_among_four(), sphere)
+    assert cli.main(["plot", str(sphere), "--axis", "x", "--basin", "-o", str(tmp_path / "s.pdf")]) == 0
+    assert (tmp_path / "s.pdf").read_bytes()[:4] == b"%PDF"

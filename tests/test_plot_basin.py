@@ -140,3 +140,24 @@ def test_basin_extents_scale_like_the_paper_says():
     big = _spans(disk, ("x", "y"), 0.06, 0.01)
     small = _spans(disk, ("x", "y"), 0.015, 0.0025)
     np.testing.assert_allclose(np.divide(big, small), 4.0, rtol=0.1)
+
+
+def test_sphere_and_periodic_lattice_against_brute_force():
+    # 3D: a sphere's δ̃ does not depend on its rotation; translations match the closed form
+    p = scenes.sphere_among_four()
+    bm = plot.basin_map(p, axes=("x", "phi_z"), extent=(0.05, 0.5), n=21)
+    np.testing.assert_allclose(bm.delta, bm.delta[:1].repeat(21, axis=0), atol=1e-13)
+    dist = np.linalg.norm(np.array([[u, 0, 0] for u in bm.u])[:, None] - p.centers[None, 1:], axis=-1)
+    np.testing.assert_allclose(bm.delta[0], 1 - dist.min(axis=1) / 2.0, atol=1e-12)
+    # periodic: one disk of the triangular lattice mobile, neighbours through the images
+    lat = scenes.triangular_lattice_disks()
+    frozen = np.ones(lat.n, bool)
+    frozen[5] = False
+    lat = lat.replace(frozen=frozen)
+    bm = plot.basin_map(lat, extent=0.2, n=9)
+    U, W = np.meshgrid(bm.u, bm.w)
+    pts = lat.centers[5] + np.stack([U, W], axis=-1).reshape(-1, 2)
+    shifts = np.array([[a, b] for a in (-1, 0, 1) for b in (-1, 0, 1)]) @ lat.box
+    others = (lat.centers[np.arange(lat.n) != 5][:, None] + shifts[None]).reshape(-1, 2)
+    ref = 1 - np.linalg.norm(pts[:, None] - others[None], axis=-1).min(axis=1) / 2.0
+    np.testing.assert_allclose(bm.delta.ravel(), ref, atol=1e-12)

@@ -388,6 +388,10 @@ def _cmd_plot(args):
     if packing.dim == 2 and args.axis != "z":
         raise _bad("--axis", "projects 3D packings; this one is 2D", args.axis)
     cert = _read_certificate(args.certificate, packing) if args.certificate else None
+    motion = None if cert is None else cert.get("unjamming_motion")
+    if args.animate and motion is None:  # before any file is written
+        raise _bad("--animate", f"the certificate has no unjamming motion (verdict {cert.get('verdict')})",
+                   args.certificate)
     written = []
     if args.output:
         fig = new_figure((11.0, 5.0) if args.basin else (6.0, 6.0))
@@ -408,11 +412,6 @@ def _cmd_plot(args):
         save_figure(fig, args.output)
         written.append(args.output)
     if args.animate:
-        motion = cert.get("unjamming_motion")
-        if motion is None:
-            verdict = cert.get("verdict")
-            raise _bad("--animate", f"the certificate has no unjamming motion (verdict {verdict})",
-                       args.certificate)
         try:
             animate_motion(packing, motion, args.animate, frames=args.frames)
         except ValueError as exc:
