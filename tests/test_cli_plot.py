@@ -35,6 +35,9 @@ def test_plot_writes_picture_animation_and_basin(tmp_path, flexible, capsys):
     assert cli.main(["plot", "--scene", "fig5", "--basin", "--basin-axes", "y,theta", "--delta", "0.0035",
                      "-o", str(svg)]) == 0
     assert svg.read_text().lstrip().startswith("<?xml")
+    lattice = tmp_path / "l.png"
+    assert cli.main(["plot", "--scene", "rectangular_lattice", "--basin", "--particle", "14", "--extent",
+                     "0.02", "-o", str(lattice)]) == 0
 
 
 @pytest.mark.parametrize(("argv", "message"), [
@@ -42,6 +45,7 @@ def test_plot_writes_picture_animation_and_basin(tmp_path, flexible, capsys):
     (["--scene", "fig5", "-o", "x.jpgg"], "--output"),
     (["--scene", "fig5", "--animate", "x.gif"], "--animate: needs --certificate"),
     (["--scene", "rectangular_lattice", "--basin", "-o", "x.png"], "--basin"),
+    (["--scene", "fig5", "--basin", "--particle", "9", "-o", "x.png"], "particle"),
     (["--scene", "fig5", "--basin-axes", "x,q", "-o", "x.png"], "--basin-axes"),
     (["--scene", "fig5", "--axis", "x", "-o", "x.png"], "--axis"),
     (["--scene", "fig5", "--frames", "1", "-o", "x.png"], "--frames"),

@@ -327,6 +327,9 @@ def _add_plot_parser(sub, debug):
     p.add_argument("--extent", type=float, default=None, metavar="E",
                    help="the basin map spans [-E, E] on each axis (default 0.05 of the particle size, "
                         "0.3 rad for rotations)")
+    p.add_argument("--particle", type=int, default=None, metavar="K",
+                   help="the basin map moves particle K, the others held fixed (default: the only "
+                        "mobile particle)")
     p.add_argument("--delta", type=float, default=None, metavar="D",
                    help="fill the jamming basin J(D) = {delta~ <= D} on the map")
     p.add_argument("--axis", choices=("x", "y", "z"), default="z",
@@ -405,7 +408,7 @@ def _cmd_plot(args):
             rot = [a for a in axes if a in ("theta", "phi_x", "phi_y", "phi_z")]
             ext = args.extent if args.extent is not None else [0.3 if a in rot else 0.05 * size for a in axes]
             try:
-                bm = basin_map(packing, axes=axes, extent=ext, n=201)
+                bm = basin_map(packing, axes=axes, extent=ext, n=201, particle=args.particle)
             except ValueError as exc:
                 raise _bad("--basin", str(exc), args.file or args.scene) from None
             plot_basin(bm, ax=fig.add_subplot(1, 2, 2), delta=args.delta)
