@@ -1,9 +1,9 @@
 """The pictures of the user guide (docs/guide.md), drawn from the canonical scenes.
 
 Each panel is a scene certified with default options and drawn with
-:func:`jamcert.plot.plot_certificate`: contacts as red segments, line width ∝ the
-self-stress, an unjamming motion (or, for a jammed scene, its blocked floppy mode) as
-blue arrows.
+:func:`jamcert.plot.plot_certificate`: contacts as segments whose width and colour give
+the self-stress (mean 1), an unjamming motion as blue arrows, a blocked floppy mode as
+dashed black ones, rattlers as magenta crosses.
 
 Usage::
 
@@ -27,6 +27,7 @@ FIGURES = [
      "first order (a disk, three contacts), second order jammed and flexible (Fig. 5)"),
     ("guide-several-stresses.png", ["rectangular_lattice", "square_lattice_disks"],
      "several self-stresses: the lattice of ellipses (SDP) and of disks (flexible)"),
+    ("guide-rattler.png", ["rattler_in_cage"], "a rattler: too few contacts, excluded"),
 ]
 
 
@@ -35,7 +36,7 @@ def panel(ax, name):
     cert = jamcert.certify(p)
     title = f"{name}\n{cert.verdict}, order {cert.order}"
     if cert.max_eig_HV is not None:
-        title += f", max eig H_V = {cert.max_eig_HV:.3g}"
+        title += f"\nmax eig H_V = {cert.max_eig_HV:.3g}"
     plot.plot_certificate(p, cert, ax=ax, title=title)
     return cert
 
@@ -44,7 +45,7 @@ def main(argv):
     outdir = argv[1] if len(argv) > 1 else os.path.join("docs", "img")
     os.makedirs(outdir, exist_ok=True)
     for fname, names, _why in FIGURES:
-        fig = Figure(figsize=(4.2 * len(names), 4.6))
+        fig = Figure(figsize=(4.2 * len(names) + 1.0, 4.8), layout="constrained")
         FigureCanvasAgg(fig)
         for ax, name in zip(np.atleast_1d(fig.subplots(1, len(names))), names):
             panel(ax, name)

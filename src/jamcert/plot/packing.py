@@ -356,7 +356,8 @@ def _floppy_modes(packing, cert):
     return rows
 
 
-def plot_certificate(packing, cert, *, ax=None, title=None, axis="z", floppy="auto"):
+def plot_certificate(packing, cert, *, ax=None, title=None, axis="z", floppy="auto",
+                     colorbar=True):
     """Draw a packing with a certificate's contacts, self-stress, rattlers and unjamming motion.
 
     Parameters
@@ -374,6 +375,8 @@ def plot_certificate(packing, cert, *, ax=None, title=None, axis="z", floppy="au
         Draw the floppy modes (a Certificate object only): ``"auto"`` when there are at
         most FLOPPY_SHOWN of them and no unjamming motion is drawn (a second-order motion
         starts along a floppy mode: the arrows would coincide).
+    colorbar : bool
+        Draw the force colourbar (:func:`plot_packing`; panels sharing one scale omit it).
 
     Returns
     -------
@@ -387,7 +390,8 @@ def plot_certificate(packing, cert, *, ax=None, title=None, axis="z", floppy="au
             modes = None
     return plot_packing(packing, contacts=parts["contacts"], forces=parts["forces"],
                         motion=parts["motion"], rattlers=parts["rattlers"], floppy=modes, ax=ax,
-                        title=parts["title"] if title is None else title, axis=axis)
+                        title=parts["title"] if title is None else title, axis=axis,
+                        colorbar=colorbar)
 
 
 def save_figure(fig, path, *, dpi=150):
