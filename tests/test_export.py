@@ -258,7 +258,8 @@ def test_second_opinion_of_another_self_stress_in_the_space(certified):
     not parallel to jamcert's."""
     p, cert = certified["periodic_rectangular_lattice"]
     a = analysis_tables(p, cert, floppy=False)
-    from jamcert.export.tables import backbone_system, certificate_network
+    from jamcert.export.tables import backbone_system
+    from jamcert.pipeline.fit import certificate_network
     from jamcert.rigidity.spectral import null_spaces
 
     S = null_spaces(backbone_system(p, certificate_network(p, cert), cert.rattlers)[0].A).S

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from matplotlib.patches import Ellipse
 
+import jamcert
 from jamcert import plot, scenes
 
 
@@ -152,3 +153,14 @@ def test_certificate_floppy_mode_is_the_rotation_about_I():
     assert fcert.unjamming_motion is not None and fcert.n_floppy == 1
     assert not _by_gid(plot.plot_certificate(flexible, fcert), "floppy-")  # the motion is drawn
     assert _by_gid(plot.plot_certificate(flexible, fcert, floppy=True), "floppy-0-translation-")
+
+
+def test_a_certificate_of_another_packing_is_refused():
+    """Fig. 5's three contacts also name touching pairs of the disk among three, but the
+    backbone has another DOF count: the picture must not draw Fig. 5's forces there."""
+    cert = jamcert.certify(scenes.fig5())
+    with pytest.raises(ValueError, match="n_dof.*another packing"):
+        plot.plot_certificate(scenes.disk_among_three(), cert)
+    with pytest.raises(ValueError, match="n_dof.*another packing"):
+        plot.plot_certificate(scenes.disk_among_three(), cert.to_dict())
+    plot.plot_certificate(scenes.fig5(), cert.to_dict())  # its own packing: drawn

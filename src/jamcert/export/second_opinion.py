@@ -38,9 +38,10 @@ import numpy as np
 from ..errors import InvalidPackingError
 from ..geometry.contacts import candidate_pairs, canonical_pairs, pair_geometry
 from ..packing import Packing
+from ..pipeline.fit import certificate_network
 from ..rigidity.spectral import null_spaces, sigma_max_estimate
 from ..tolerances import DENSE_DOF_LIMIT
-from .tables import backbone_system, certificate_network, certificate_unit, gradient_norms, network_forces
+from .tables import backbone_system, certificate_unit, gradient_norms, network_forces
 
 __all__ = ["LAMMPS_DEFAULT_COLUMNS", "OtherForces", "SecondOpinion", "read_force_csv",
            "read_lammps_local", "read_forces", "second_opinion"]

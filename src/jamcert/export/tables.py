@@ -16,14 +16,14 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import InvalidPackingError
-from ..geometry.contacts import ContactNetwork, canonical_pairs, contact_network
+from ..geometry.contacts import ContactNetwork, canonical_pairs
 from ..packing import Packing, dof_model, local_width
+from ..pipeline.fit import certificate_contacts, certificate_network
 from ..rigidity.assembly import RigidSystem, assemble, pair_derivatives
 from ..rigidity.spectral import null_spaces
-from ..tolerances import DENSE_DOF_LIMIT, EXPORT_CONTACT_MISMATCH, EXPORT_MISMATCH_FACTOR
+from ..tolerances import DENSE_DOF_LIMIT
 
-__all__ = ["Analysis", "analysis_tables", "backbone_system", "certificate_network", "gradient_norms",
-           "network_forces"]
+__all__ = ["Analysis", "analysis_tables", "backbone_system", "gradient_norms", "network_forces"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -92,78 +92,6 @@ class Analysis:
         """(M, d) position of the image of j that touches i: r_j + Λᵀ n."""
         shift = self.image @ self.packing.box if self.packing.periodic else 0.0
         return self.packing.centers[self.j] + shift
-
-
-def _contact_arrays(cert, packing, source):
-    """(i, j, image) of the certificate's contacts, checked against the packing."""
-    n, d = packing.n, packing.dim
-    i, j, img = [], [], []
-    for k, c in enumerate(cert.contacts):
-        try:
-            a, b = int(c[0]), int(c[1])
-            nimg = [int(v) for v in c[2]] if len(c) > 2 and c[2] is not None else [0] * d
-        except (TypeError, ValueError, IndexError):
-            raise InvalidPackingError(f"{source}: contacts[{k}]: not [i, j, image] (got {c!r})") from None
-        if not (0 <= a < n and 0 <= b < n):
-            raise InvalidPackingError(f"{source}: contacts[{k}] = {c!r} names a particle beyond the "
-                                      f"packing's {n}: the certificate is of another packing")
-        if len(nimg) != d or (any(nimg) and not packing.periodic):
-            raise InvalidPackingError(f"{source}: contacts[{k}]: image {nimg!r} does not fit the "
-                                      f"{d}D packing {'with' if packing.periodic else 'without'} a box")
-        i.append(a)
-        j.append(b)
-        img.append(nimg)
-    return (np.array(i, dtype=np.int64), np.array(j, dtype=np.int64),
-            np.array(img, dtype=np.int64).reshape(-1, d))
-
-
-def certificate_network(packing: Packing, cert, source="certificate") -> ContactNetwork:
-    """The certificate's contacts evaluated on ``packing`` (PW ζ, normal, point).
-
-    Raises
-    ------
-    InvalidPackingError
-        A contact that names no particle of the packing, or is open by more than
-        ``max(EXPORT_CONTACT_MISMATCH, EXPORT_MISMATCH_FACTOR · checks.contact_zeta_max)``, or
-        a backbone whose DOF count is not ``n_dof``: the certificate was then computed for
-        another packing (e.g. the snapped one).
-    """
-    i, j, img = _contact_arrays(cert, packing, source)
-    i, j, img = canonical_pairs(i, j, img)
-    listed = [[int(a), int(b), [int(v) for v in n]] for a, b, n in zip(i, j, img, strict=True)]
-    net = contact_network(packing.replace(contacts=listed), check_overlaps=False, n_near=0)
-    seen = cert.checks.get("contact_zeta_max") if isinstance(cert.checks, dict) else None
-    limit = max(EXPORT_CONTACT_MISMATCH, EXPORT_MISMATCH_FACTOR * float(seen or 0.0))
-    bad = np.flatnonzero(np.abs(net.zeta) > limit)
-    if bad.size:
-        k = int(bad[np.argmax(np.abs(net.zeta[bad]))])
-        raise InvalidPackingError(
-            f"{source}: contact ({int(net.i[k])}, {int(net.j[k])}, image {net.image[k].tolist()}) has "
-            f"zeta = {net.zeta[k]:.3g} on this packing (limit {limit:.3g}): the certificate is of another "
-            "packing (after --snap: export the snapped packing, --snapped-output)")
-    _check_dof_count(packing, cert, source)
-    return net
-
-
-def _check_dof_count(packing, cert, source):
-    """The backbone's DOF count (rattlers frozen, as `certify` counts) must be the
-    certificate's ``n_dof``: contacts that also touch on another packing (Fig. 5's three
-    contacts touch in the disk among three too) do not make it the same packing."""
-    rat = np.zeros(packing.n, dtype=bool)
-    idx = np.asarray(cert.rattlers, dtype=np.int64)
-    if idx.size and (idx.min() < 0 or idx.max() >= packing.n):
-        raise InvalidPackingError(f"{source}: rattlers: index {int(idx.max())} beyond the packing's "
-                                  f"{packing.n}: the certificate is of another packing")
-    rat[idx] = True
-    pin = not packing.frozen.any()
-    # a backbone left without mobile particles reports the rattlers' DOFs (its witness moves one)
-    counts = {dof_model(packing.replace(frozen=packing.frozen | rat, contacts=None),
-                        remove_global_translations=pin).n_dof,
-              dof_model(packing.replace(contacts=None), remove_global_translations=pin).n_dof}
-    if int(cert.n_dof) not in counts:
-        raise InvalidPackingError(f"{source}: n_dof: the certificate counts {cert.n_dof} degrees of "
-                                  f"freedom, this packing's backbone has {min(counts)}: the certificate "
-                                  "is of another packing")
 
 
 def certificate_unit(packing: Packing, cert) -> float:
@@ -283,7 +211,7 @@ def network_forces(net, cert, packing, source="certificate"):
     if force.shape[0] != len(cert.contacts):
         raise InvalidPackingError(f"{source}: self_stress: {force.shape[0]} values for "
                                   f"{len(cert.contacts)} contacts")
-    i, j, img = canonical_pairs(*_contact_arrays(cert, packing, source))
+    i, j, img = canonical_pairs(*certificate_contacts(cert, packing, source))
     where = {key: k for k, key in enumerate(zip(i.tolist(), j.tolist(), map(tuple, img.tolist())))}
     keys = zip(net.i.tolist(), net.j.tolist(), map(tuple, net.image.tolist()))
     order = [where[key] for key in keys]

@@ -29,6 +29,8 @@ from matplotlib.patches import Ellipse, FancyArrowPatch, Polygon
 
 from ..io import atomic_write
 from ..packing import local_width
+from ..pipeline.certificate import Certificate
+from ..pipeline.fit import certificate_network
 from ..tolerances import PLOT_MOTION_RTOL
 
 __all__ = ["certificate_parts", "motion_rows", "new_figure", "plot_certificate", "plot_packing",
@@ -336,6 +338,8 @@ def certificate_parts(packing, cert):
     rattlers = [int(r) for r in (get("rattlers") or [])]
     if any(not 0 <= r < packing.n for r in rattlers):
         raise ValueError(f"certificate: rattlers must be particle indices < {packing.n} (got {rattlers})")
+    # indices alone do not tell two packings apart: the contacts must touch on this one
+    certificate_network(packing, Certificate.from_dict(cert) if isinstance(cert, dict) else cert)
     order = get("order")
     title = f"{get('verdict')} (order {order}, {get('evidence')})" if order else f"{get('verdict')}"
     return {"contacts": rows, "forces": forces, "motion": motion, "rattlers": rattlers,
