@@ -21,7 +21,7 @@ LAYERS = [
     {"opt", "verify"},
     {"pipeline", "snap"},
     {"md"},
-    {"scenes", "plot", "cli", "warmup"},
+    {"scenes", "plot", "cli", "warmup", "batch"},
 ]
 
 

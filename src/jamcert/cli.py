@@ -64,8 +64,9 @@ def build_parser():
     c = sub.add_parser("certify", parents=[debug], help="certify a packing file or a built-in scene",
                        description="Certify whether a packing is jammed (Section V.C of the paper).")
     src = c.add_mutually_exclusive_group(required=True)
-    src.add_argument("file", nargs="?", help="packing file: jamcert's .json/.npz, or GSD, LAMMPS data "
-                     "or dump, extended XYZ, packing-generation .xyzd (docs/formats.md)")
+    src.add_argument("files", nargs="*", default=[], metavar="FILE",
+                     help="packing file: jamcert's .json/.npz, or GSD, LAMMPS data or dump, extended "
+                     "XYZ, packing-generation .xyzd (docs/formats.md); several make a batch")
     src.add_argument("--scene", help="a built-in scene (see `jamcert scenes`)")
     _add_read_options(c, "--format")
     c.add_argument("--json", action="store_true", help="print the certificate JSON instead of the summary")
@@ -94,6 +95,9 @@ def build_parser():
                    help="with --snap: write the snapped packing to FILE (any format of docs/formats.md, "
                         "by extension)")
     c.add_argument("--plot", metavar="OUT.png", help="draw the packing, forces and motion (2D only)")
+    from .batch import add_batch_options
+
+    add_batch_options(c)  # several files, --jobs, --frames, --results, --scheduler: jamcert.batch
 
     v = sub.add_parser("convert", parents=[debug], help="convert a packing file to another format",
                        description="Read a packing in one format and write it in another (docs/formats.md); "
@@ -235,38 +239,25 @@ def snap_report(snap: dict) -> list[str]:
 
 
 def _cmd_certify(args):
-    from .pipeline.certify import certify
+    from .batch import certify_packing, is_batch, run_batch
     from .tolerances import DEFAULT_CONTACT_TOL
 
     _check_certify_args(args)
+    if is_batch(args):
+        return run_batch(args)
+    args.file = args.files[0] if args.files else None
     packing, metadata, extra = _load(args)
     if args.plot and packing.dim != 2:
         raise _bad("--plot", f"only 2D packings are drawn (this one is {packing.dim}D)", args.plot)
     tol = DEFAULT_CONTACT_TOL if args.contact_tol is None else args.contact_tol
-    snap = None
-    if args.snap:
-        from .errors import SnapError
-        from .io import json_ready, write_packing
-        from .snap import snap_to_contact
+    cert, snap, packing = certify_packing(
+        packing, snap=args.snap, contact_tol=tol, gap_tol=args.gap_tol, solver=args.solver,
+        rigorous=args.rigorous, keep_rattlers=args.keep_rattlers, rank_rtol=args.rank_rtol,
+        trust_contacts=args.trust_contacts)
+    if args.snapped_output and snap["ok"]:
+        from .io import write_packing
 
-        try:
-            result = snap_to_contact(packing)
-        except SnapError as exc:
-            # a packing that cannot be snapped is valid input: certify it as given, and say so
-            snap = {"ok": False, "error": str(exc)}
-        else:
-            packing, snap = result.packing, {"ok": True, **json_ready(result.as_dict())}
-            if args.snapped_output:
-                write_packing(packing, args.snapped_output, metadata={**metadata, "snap": snap},
-                              extra=extra)
-    cert = certify(packing, contact_tol=tol, gap_tol=args.gap_tol, solver=args.solver,
-                   rigorous=args.rigorous, keep_rattlers=args.keep_rattlers, rank_rtol=args.rank_rtol,
-                   trust_contacts=args.trust_contacts)
-    if snap is not None:
-        cert.checks["snap"] = snap
-        if not snap["ok"]:
-            cert = dataclasses.replace(cert, reason=f"the snap failed ({snap['error']}), so the packing "
-                                       f"was certified as given: {cert.reason}")
+        write_packing(packing, args.snapped_output, metadata={**metadata, "snap": snap}, extra=extra)
     if args.plot:
         from .plot import plot_certificate, save_figure
 
