@@ -59,13 +59,14 @@ def certify_value(action, tmp):
         "output": [tmp / "cert.json"], "contact_tol": [1e-9], "gap_tol": [1e-12],
         "rank_rtol": [1e-9], "solver": ["highs"], "snapped_output": [tmp / "snapped.json"],
         "plot": [tmp / "fig.png"], "format_in": ["json"], "frame": [0], "dim": [2],
+        "jobs": [2], "frames": ["all"], "results": [tmp / "rows.jsonl"], "scheduler": ["tcp://127.0.0.1:1"],
     }.get(action.dest, [])
 
 
 def certify_expected(dests, packing):
     """The documented status of ``certify`` with these options (independent of the run)."""
-    if {"format_in", "frame", "dim"} & set(dests):
-        return {2}  # how a FILE is read: refused with --scene
+    if {"format_in", "frame", "dim", "jobs", "frames", "results", "scheduler"} & set(dests):
+        return {2}  # how a FILE is read, or a batch of FILEs: refused with --scene
     if "snapped_output" in dests and "snap" not in dests:
         return {2}  # --snapped-output needs --snap
     if "plot" in dests and packing.dim != 2:

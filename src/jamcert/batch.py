@@ -111,9 +111,13 @@ def _sha256_file(path: str) -> str:
 
 def options_digest(options: dict) -> str:
     """SHA-256 of the options that can change a verdict (sorted JSON, with jamcert's version)."""
-    from . import __version__
+    from importlib import metadata
 
-    return hashlib.sha256(json.dumps({"jamcert": __version__, **options}, sort_keys=True,
+    try:  # the distribution's version (the package's own __init__ is above this module's reach)
+        version = metadata.version("jamcert")
+    except metadata.PackageNotFoundError:
+        version = None
+    return hashlib.sha256(json.dumps({"jamcert": version, **options}, sort_keys=True,
                                      default=str).encode()).hexdigest()
 
 
@@ -163,7 +167,9 @@ def _n_frames(path, format, dim) -> int:
     """How many frames the file holds (1 for a format without trajectories)."""
     from .io import read_packing
 
-    source = read_packing(path, format, dim=dim).metadata.get("source", {})
+    with warnings.catch_warnings():  # the "reading the last frame" note: each task reads its own
+        warnings.simplefilter("ignore")
+        source = read_packing(path, format, dim=dim).metadata.get("source", {})
     return int(source.get("n_frames", 1))
 
 
@@ -489,9 +495,13 @@ def _one_thread_children():
                 os.environ[name] = value
 
 
+class _Terminated(KeyboardInterrupt):
+    """SIGTERM, raised like SIGINT's KeyboardInterrupt: no ``except Exception`` of a task takes it."""
+
+
 @contextlib.contextmanager
 def _sigterm_as_interrupt():
-    """SIGTERM raises BatchInterrupted in the main thread, as SIGINT raises KeyboardInterrupt."""
+    """SIGTERM raises `_Terminated` in the main thread, as SIGINT raises KeyboardInterrupt."""
     import threading
 
     if threading.current_thread() is not threading.main_thread():
@@ -499,7 +509,7 @@ def _sigterm_as_interrupt():
         return
 
     def stop(signum, frame):
-        raise BatchInterrupted("terminated", signum)
+        raise _Terminated()
 
     previous = signal.signal(signal.SIGTERM, stop)
     try:
@@ -534,8 +544,9 @@ def _run_pool(tasks, options, opt_sha, jobs) -> Iterator[dict]:
         except BaseException:
             # stop now: queued tasks are cancelled and running ones killed (their rows are not
             # written; resume redoes them).  Python < 3.14 has no public way to kill the workers.
+            procs = list((getattr(pool, "_processes", None) or {}).values())
             pool.shutdown(wait=False, cancel_futures=True)
-            for proc in list(getattr(pool, "_processes", {}).values()):
+            for proc in procs:
                 proc.terminate()
             raise
         pool.shutdown(wait=True)
@@ -658,11 +669,10 @@ def certify_many(items: Iterable, *, jobs: int = 1, results=None, frames=None, f
                     store.append(row)
                 rows.append(dict(row, index=index[row["key"]]))
                 bar.update(row)
-    except KeyboardInterrupt:
-        raise BatchInterrupted("interrupted", signal.SIGINT, len(rows), len(tasks)) from None
-    except BatchInterrupted as exc:
-        exc.done, exc.total = len(rows), len(tasks)
-        raise
+    except KeyboardInterrupt as exc:
+        term = isinstance(exc, _Terminated)
+        raise BatchInterrupted("terminated" if term else "interrupted",
+                               signal.SIGTERM if term else signal.SIGINT, len(rows), len(tasks)) from None
     finally:
         runner.close()
         bar.close()
