@@ -23,6 +23,7 @@ from jamcert.io import save_packing
 from jamcert.scenes import SCENES, scene
 
 ROOT = Path(__file__).resolve().parents[1]
+ENV_OMP = os.environ.get("OMP_NUM_THREADS")
 
 #: Small scenes that certify in milliseconds: jammed (orders 1 and 2, 2D and 3D) and not.
 MIX = ("disk_among_three", "rattler_in_cage", "ellipse_among_four", "three_contacts_nonconcurrent",
@@ -77,6 +78,8 @@ def test_one_process_and_a_pool_of_two_give_the_registry_verdicts(batch, tmp_pat
     # two worker processes, neither of them this one (spawned, not run in-process)
     pids = {r["worker"]["pid"] for r in pooled if r["status"] == "ok"}
     assert len(pids) == 2 and os.getpid() not in pids
+    assert {r["worker"]["omp_threads"] for r in pooled} == {"1"}  # one BLAS thread per worker
+    assert os.environ.get("OMP_NUM_THREADS") == ENV_OMP  # ... and this process's own left as it was
     lines = (tmp_path / "rows.jsonl").read_text().splitlines()
     assert sorted(json.loads(s)["key"] for s in lines) == sorted(r["key"] for r in pooled)
     # Z̄ = 2M/N from the row's own counts; the rattler of rattler_in_cage is not counted
@@ -87,6 +90,7 @@ def test_one_process_and_a_pool_of_two_give_the_registry_verdicts(batch, tmp_pat
     assert cage["n_rattlers"] == 1
 
 
+@pytest.mark.slow  # ~25 s on two shared cores: the cluster's start and its workers' imports
 def test_a_local_dask_cluster_gives_the_same_rows(batch):
     distributed = pytest.importorskip("distributed")
     paths, expected = batch
@@ -109,7 +113,8 @@ def _lines(path):
     return path.read_text().splitlines() if path.exists() else []
 
 
-@pytest.mark.parametrize("jobs, sig, code", [(2, signal.SIGINT, 130), (1, signal.SIGTERM, 143)])
+@pytest.mark.parametrize("jobs, sig, code", [pytest.param(2, signal.SIGINT, 130, marks=pytest.mark.slow),
+                                              (1, signal.SIGTERM, 143)])
 def test_an_interrupted_batch_resumes_without_redoing_finished_packings(batch, tmp_path, jobs, sig, code):
     paths, expected = batch
     out = tmp_path / "rows.jsonl"
@@ -142,6 +147,60 @@ def test_an_interrupted_batch_resumes_without_redoing_finished_packings(batch, t
     # the table: one line per packing, in the order given
     body = table.splitlines()[1: 1 + len(paths)]
     assert [line.split()[0] for line in body] == paths
+
+
+@pytest.mark.slow  # two pools of spawned workers, ~25 s
+def test_a_killed_worker_stops_the_batch_and_the_same_command_resumes(batch, tmp_path):
+    paths, expected = batch
+    out = tmp_path / "rows.jsonl"
+    args = [*paths, "--jobs", 2, "--results", out, "--no-progress"]
+    proc = _cli(args)
+    deadline = time.monotonic() + 240
+    while len(_lines(out)) < 3 and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.005)
+    victim = next(r for r in map(json.loads, _lines(out)) if r["status"] == "ok")["worker"]["pid"]
+    os.kill(victim, signal.SIGKILL)
+    _, err = proc.communicate(timeout=120)
+    first = _lines(out)
+    if proc.returncode == 2 and len(first) == len(paths):
+        pytest.skip("the batch finished before the kill landed")
+    assert proc.returncode == 1 and "a worker process died" in err.splitlines()[-1], err
+    proc = _cli(args)
+    _, err = proc.communicate(timeout=300)
+    assert proc.returncode == 2 and f"{len(first)} of {len(paths)} packings already done" in err, err
+    after = _lines(out)
+    assert after[: len(first)] == first and len(after) == len(paths)
+    assert len({json.loads(s)["key"] for s in after}) == len(paths)
+
+
+def test_the_numba_cache_is_warmed_once_in_the_parent_before_a_pool(batch, monkeypatch):
+    import jamcert.warmup
+
+    calls = []
+    monkeypatch.setattr(jamcert.warmup, "cached", lambda module, function: False)  # a cold cache
+    monkeypatch.setattr(jamcert.warmup, "warmup", lambda **kw: calls.append((os.getpid(), kw)))
+    paths, expected = batch
+    certify_many(paths[:2], jobs=1)
+    assert calls == []  # one process compiles what it needs as it goes
+    certify_many(paths[:4], jobs=2, stream=sys.stderr)
+    assert [(pid, kw["only"]) for pid, kw in calls] == [(os.getpid(), "certify")]
+
+
+def test_progress_bar_on_a_terminal_and_lines_elsewhere(batch):
+    import io
+
+    pytest.importorskip("tqdm")
+
+    class Terminal(io.StringIO):
+        def isatty(self):
+            return True
+
+    paths, _ = batch
+    tty, log = Terminal(), io.StringIO()
+    certify_many(paths[:3], progress=True, stream=tty)
+    certify_many(paths[:3], progress=True, stream=log)
+    assert "3/3" in tty.getvalue() and "\r" in tty.getvalue()
+    assert log.getvalue().splitlines()[-1].startswith(f"jamcert: [3/3] {paths[2]}: ")
 
 
 def test_a_torn_last_line_is_dropped_and_its_packing_redone(batch, tmp_path, capsys):

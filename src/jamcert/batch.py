@@ -184,11 +184,16 @@ def _base_row(task: Task, opt_sha: str) -> dict:
             "options_sha256": opt_sha, "status": None, "error": None}
 
 
+def _worker() -> dict:
+    """Where a row was computed: host, process id, and the OpenMP thread count it ran with."""
+    return {"host": socket.gethostname(), "pid": os.getpid(), "omp_threads": os.environ.get("OMP_NUM_THREADS")}
+
+
 def error_row(task: Task, opt_sha: str, kind: str, message: str) -> dict:
     """The row of a task that gave no certificate; ``kind`` is ``input`` (the file or packing,
     final on resume) or ``internal`` (redone on resume)."""
     return {**_base_row(task, opt_sha), "status": "error", "error": {"kind": kind, "message": message},
-            "worker": {"host": socket.gethostname(), "pid": os.getpid()}, "started": _now(),
+            "worker": _worker(), "started": _now(),
             "finished": _now(), "time": 0.0}
 
 
@@ -236,8 +241,7 @@ def certify_task(task: Task, options: dict, opt_sha: str) -> dict:
     one of kind ``internal``.  The row's ``time`` is the wall time of reading and certifying
     in the worker; ``warnings`` holds the first line of each warning raised meanwhile.
     """
-    row = {**_base_row(task, opt_sha), "worker": {"host": socket.gethostname(), "pid": os.getpid()},
-           "started": _now()}
+    row = {**_base_row(task, opt_sha), "worker": _worker(), "started": _now()}
     t0 = time.perf_counter()
     certify_options = {k: options[k] for k in CERTIFY_OPTIONS if k in options}
     with warnings.catch_warnings(record=True) as caught:
