@@ -7,9 +7,12 @@ where a worker's start-up — importing numpy, scipy, cvxpy and loading the numb
 with ``jobs=1`` and each ``--jobs`` value, and with ``--dask`` on a
 ``distributed.LocalCluster`` of the same size, in one run; the script prints one markdown
 row per run: wall time, the sum of the rows' own times, and the ratio of wall times to
-``jobs=1``.  The verdicts of every run are checked equal to the one-process run's.
+``jobs=1``.  A pool starts its workers inside its timed call; the cluster's start is
+timed apart and printed in the runner's name.  The verdicts of every run are checked
+equal to the one-process run's.
 
     python3 benchmarks/bench_batch.py                       # 40 scenes, 6 lattices 12x12; jobs 1 2
+    JAMCERT_START_METHOD=spawn python3 benchmarks/bench_batch.py   # the pool without the forkserver
     python3 benchmarks/bench_batch.py --lattice 16 --n-lattices 8 --jobs 2 4 --dask
 """
 
@@ -67,9 +70,12 @@ def main(argv=None):
                 from distributed import LocalCluster
 
                 j = max(args.jobs)
+                t0 = time.perf_counter()
                 with LocalCluster(n_workers=j, threads_per_worker=1, processes=True,
                                   dashboard_address=None) as cluster:
-                    runs.append((f"dask {j}x1", *timed(paths, scheduler=cluster.scheduler_address)))
+                    up = time.perf_counter() - t0  # not in the row's wall time: said beside it
+                    runs.append((f"dask {j}x1 (+{up:.1f} s to start)",
+                                 *timed(paths, scheduler=cluster.scheduler_address)))
             for label, wall, rows in runs:
                 if [r.get("verdict") for r in rows] != [r.get("verdict") for r in ref]:
                     raise SystemExit(f"{name} {label}: the verdicts differ from jobs=1")

@@ -7,9 +7,10 @@ on a Dask cluster, with results written as JSON lines as they finish (docs/batch
 - Rows are appended to the results file one whole line per ``write`` as they finish; a
   rerun of the same batch reads the file, drops a torn last line (a kill mid-write), and
   certifies only the tasks whose key has no final row (:class:`ResultsFile`).
-- A local pool uses the ``spawn`` start method with one BLAS thread per worker (the
-  variables are in the environment before numpy loads in the child, and threadpoolctl
-  limits the pools too when it is installed); the numba cache is warmed once in the parent
+- A local pool starts its workers from a fresh interpreter (``forkserver`` preloading the
+  numeric stack, else ``spawn``) with one BLAS thread each (the variables are in the
+  environment before numpy loads there, and threadpoolctl limits the pools too when it is
+  installed); the numba cache is warmed once in the parent
   first (:mod:`jamcert.warmup`), so that the workers load the kernels instead of compiling
   them side by side.  ``scheduler="tcp://…"`` sends the same tasks to a ``dask.distributed``
   cluster (the ``jamcert[dask]`` extra).
@@ -175,7 +176,7 @@ def _n_frames(path, format, dim) -> int:
 
 # --------------------------------------------------------------------------- rows
 def _now() -> str:
-    return datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="milliseconds")
+    return datetime.datetime.now(datetime.UTC).isoformat(timespec="milliseconds")
 
 
 def _base_row(task: Task, opt_sha: str) -> dict:
@@ -186,7 +187,8 @@ def _base_row(task: Task, opt_sha: str) -> dict:
 
 def _worker() -> dict:
     """Where a row was computed: host, process id, and the OpenMP thread count it ran with."""
-    return {"host": socket.gethostname(), "pid": os.getpid(), "omp_threads": os.environ.get("OMP_NUM_THREADS")}
+    return {"host": socket.gethostname(), "pid": os.getpid(),
+            "omp_threads": os.environ.get("OMP_NUM_THREADS")}
 
 
 def error_row(task: Task, opt_sha: str, kind: str, message: str) -> dict:
@@ -472,10 +474,9 @@ def _worker_init():
 
 
 def pin_blas_threads() -> None:
-    """Limit the BLAS/OpenMP pools already loaded in this process to one thread (threadpoolctl,
-    when installed; the environment variables of `THREAD_VARIABLES` cover the rest)."""
-    for name in THREAD_VARIABLES:
-        os.environ[name] = "1"
+    """Limit the BLAS/OpenMP pools already loaded in this process to one thread, when
+    threadpoolctl is installed (the variables of `THREAD_VARIABLES`, read when numpy loads,
+    are set before the workers start: `_one_thread_children`)."""
     try:
         from threadpoolctl import threadpool_limits
     except ImportError:
@@ -527,14 +528,34 @@ def _run_serial(tasks, options, opt_sha) -> Iterator[dict]:
         yield certify_task(task, options, opt_sha)
 
 
-def _run_pool(tasks, options, opt_sha, jobs) -> Iterator[dict]:
+#: What the forkserver imports once, so that each forked worker starts with the numeric
+#: stack loaded (a spawned worker pays ~3 s of imports; docs/batches.md, "Workers").
+PRELOAD = ("jamcert.batch", "jamcert.pipeline.certify", "jamcert.io", "jamcert.snap")
+
+
+def _pool_context():
+    """The ``forkserver`` start method where there is one (POSIX), preloading `PRELOAD`;
+    else ``spawn``.  Both start workers from a fresh interpreter, not a fork of this
+    process (which may hold threads and the user's state); the server is started, with the
+    one-thread environment, by the first pool and serves every later one.
+    ``JAMCERT_START_METHOD=spawn`` chooses spawn."""
     import multiprocessing
+
+    method = os.environ.get("JAMCERT_START_METHOD", "forkserver")
+    if method not in multiprocessing.get_all_start_methods():
+        method = "spawn"
+    ctx = multiprocessing.get_context(method)
+    if method == "forkserver":
+        ctx.set_forkserver_preload(list(PRELOAD))
+    return ctx
+
+
+def _run_pool(tasks, options, opt_sha, jobs) -> Iterator[dict]:
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
     from concurrent.futures.process import BrokenProcessPool
 
     with _one_thread_children():
-        pool = ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("spawn"),
-                                   initializer=_worker_init)
+        pool = ProcessPoolExecutor(max_workers=jobs, mp_context=_pool_context(), initializer=_worker_init)
         try:
             pending = {pool.submit(certify_task, t, options, opt_sha) for t in tasks}
             while pending:
@@ -775,7 +796,8 @@ def run_batch(args) -> int:
             gap_tol=args.gap_tol, solver=args.solver, rigorous=args.rigorous,
             keep_rattlers=args.keep_rattlers, rank_rtol=args.rank_rtol, trust_contacts=args.trust_contacts)
     except BatchInterrupted as exc:
-        kept = f"; the finished rows are in {args.results}, and the same command resumes" if args.results else ""
+        kept = (f"; the finished rows are in {args.results}, and the same command resumes"
+                if args.results else "")
         print(f"jamcert: {exc} after {exc.done} of {exc.total} packings{kept}", file=sys.stderr)
         return EXIT_TERMINATED if exc.signum == signal.SIGTERM else EXIT_INTERRUPTED
     except WorkerDied as exc:

@@ -15,7 +15,6 @@ line on stderr for a failure (``--debug`` adds the traceback):
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import importlib.metadata
 import math
 import os
