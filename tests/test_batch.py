@@ -244,6 +244,10 @@ def test_the_key_holds_the_file_bytes_and_the_verdict_options(batch, tmp_path):
     assert len(_lines(out)) == 6 and rows[0]["verdict"] == "not_jammed"
     certify_many([copy], results=out)
     assert len(_lines(out)) == 6
+    from jamcert.tolerances import DEFAULT_CONTACT_TOL
+
+    certify_many([copy], results=out, contact_tol=DEFAULT_CONTACT_TOL, solver="clarabel")  # the defaults
+    assert len(_lines(out)) == 6
 
 
 # ──── frames of a trajectory ──────────────────────────────────────────────────

@@ -609,6 +609,17 @@ def _warm_numba(options, stream) -> None:
     warmup(only="certify", stream=stream)
 
 
+def _certify_defaults() -> dict:
+    """`jamcert.certify`'s defaults of `CERTIFY_OPTIONS`: an option left out and the same
+    option given at its default make the same key."""
+    import inspect
+
+    from .pipeline.certify import certify
+
+    params = inspect.signature(certify).parameters
+    return {k: params[k].default for k in CERTIFY_OPTIONS}
+
+
 def certify_many(items: Iterable, *, jobs: int = 1, results=None, frames=None, frame: int | None = None,
                  format: str | None = None, dim: int | None = None, scheduler: str | None = None,
                  snap: bool = False, progress: bool = False, stream=None, **options) -> list[dict]:
@@ -660,7 +671,7 @@ def certify_many(items: Iterable, *, jobs: int = 1, results=None, frames=None, f
     if frames is not None and frame is not None:
         raise InvalidPackingError("--frames and --frame: give one of them")
     stream = sys.stderr if stream is None else stream
-    keyed = {**{k: options.get(k) for k in CERTIFY_OPTIONS}, "snap": bool(snap), "format": format, "dim": dim}
+    keyed = {**_certify_defaults(), **options, "snap": bool(snap), "format": format, "dim": dim}
     opt_sha = options_digest(keyed)
     tasks, failed = plan(items, frames=frames, frame=frame, format=format, dim=dim, options_sha=opt_sha)
     store = None if results is None else ResultsFile(results)
