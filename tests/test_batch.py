@@ -17,7 +17,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from jamcert.batch import ResultsFile, certify_many, exit_status, parse_frames, select_frames
+from jamcert import certify_many
+from jamcert.batch import ResultsFile, exit_status, parse_frames, select_frames
 from jamcert.errors import InvalidPackingError
 from jamcert.io import save_packing
 from jamcert.scenes import SCENES, scene

@@ -30,7 +30,7 @@ _HOMES = {
     "load_packing": ".io", "save_packing": ".io",
     "DOFModel": ".packing", "Packing": ".packing", "Shape": ".packing", "dof_model": ".packing",
     "Certificate": ".pipeline.certificate",
-    "certify": ".pipeline.certify",
+    "certify": ".pipeline.certify", "certify_many": ".batch",
     "RigidSystem": ".rigidity.assembly", "assemble": ".rigidity.assembly",
     "SnapError": ".snap", "SnapResult": ".snap", "snap_to_contact": ".snap",
 }
@@ -57,6 +57,7 @@ if TYPE_CHECKING:  # what static checkers and IDEs see
     from .io import load_packing, save_packing  # noqa: F401
     from .packing import DOFModel, Packing, Shape, dof_model  # noqa: F401
     from .pipeline.certificate import Certificate  # noqa: F401
+    from .batch import certify_many  # noqa: F401
     from .pipeline.certify import certify  # noqa: F401
     from .rigidity.assembly import RigidSystem, assemble  # noqa: F401
     from .snap import SnapError, SnapResult, snap_to_contact  # noqa: F401
