@@ -327,3 +327,16 @@ def test_command_line_batch_table_and_refusals(batch, tmp_path, capsys):
     # one file and no batch option: today's report, unchanged
     assert main(["certify", paths[0]]) == 0
     assert capsys.readouterr().out.startswith("verdict:   jammed (order 1)")
+
+
+def test_packings_in_memory_and_their_keys(tmp_path):
+    names = ["fig5_flexible", "sphere_among_four", "fig5_flexible"]
+    out = tmp_path / "rows.jsonl"
+    rows = certify_many([scene(n) for n in names], results=out)
+    # the same packing twice is one task: its key is the SHA-256 of the packing's JSON form
+    assert [(r["label"], r["verdict"]) for r in rows] == [("packing[0]", SCENES[names[0]].verdict),
+                                                          ("packing[1]", SCENES[names[1]].verdict)]
+    moved = scene("fig5_flexible")
+    moved = moved.replace(centers=moved.centers + 0.5)
+    rows = certify_many([scene("fig5_flexible"), moved], results=out)
+    assert len(_lines(out)) == 3 and rows[1]["verdict"] == "not_jammed"  # only the moved one is new
