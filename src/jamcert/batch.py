@@ -622,7 +622,8 @@ def _certify_defaults() -> dict:
 
 def certify_many(items: Iterable, *, jobs: int = 1, results=None, frames=None, frame: int | None = None,
                  format: str | None = None, dim: int | None = None, scheduler: str | None = None,
-                 snap: bool = False, progress: bool = False, stream=None, **options) -> list[dict]:
+                 snap: bool = False, progress: bool = False, stream=None, warm: bool = True,
+                 **options) -> list[dict]:
     """Certify many packings (files, frames of trajectories, or `Packing` objects); one row each.
 
     Parameters
@@ -647,6 +648,9 @@ def certify_many(items: Iterable, *, jobs: int = 1, results=None, frames=None, f
         Show progress on ``stream`` (`Progress`).
     stream : file, optional
         Where progress and notes go (default ``sys.stderr``).
+    warm : bool
+        With workers: compile certify's kernels here first when they are not cached
+        (jamcert.warmup; False leaves each worker to compile what it needs).
     **options
         `CERTIFY_OPTIONS` for `jamcert.certify`.
 
@@ -687,7 +691,7 @@ def certify_many(items: Iterable, *, jobs: int = 1, results=None, frames=None, f
             if row["key"] not in old:
                 store.append({k: v for k, v in row.items() if k != "index"})
     rows = failed + reused
-    if todo and (scheduler is not None or jobs > 1):
+    if warm and todo and (scheduler is not None or jobs > 1):
         _warm_numba(options, stream)
     bar = Progress(len(tasks) + len(failed), done=len(rows), stream=stream, enabled=progress)
     index = {t.key: t.index for t in todo}
