@@ -179,12 +179,13 @@ def test_the_numba_cache_is_warmed_once_in_the_parent_before_a_pool(batch, monke
 
     calls = []
     monkeypatch.setattr(jamcert.warmup, "cached", lambda module, function: False)  # a cold cache
-    monkeypatch.setattr(jamcert.warmup, "warmup", lambda **kw: calls.append((os.getpid(), kw)))
+    monkeypatch.setattr(jamcert.warmup, "warm_certify", lambda **kw: calls.append((os.getpid(), kw)))
     paths, expected = batch
     certify_many(paths[:2], jobs=1)
     assert calls == []  # one process compiles what it needs as it goes
     certify_many(paths[:4], jobs=2, stream=sys.stderr)
-    assert [(pid, kw["only"]) for pid, kw in calls] == [(os.getpid(), "certify")]
+    certify_many(paths[4:6], jobs=2, stream=sys.stderr, rigorous=True)
+    assert [(pid, kw["rigorous"]) for pid, kw in calls] == [(os.getpid(), False), (os.getpid(), True)]
 
 
 def test_progress_bar_on_a_terminal_and_lines_elsewhere(batch):

@@ -600,13 +600,14 @@ def _run_dask(tasks, options, opt_sha, scheduler) -> Iterator[dict]:
 def _warm_numba(options, stream) -> None:
     """Compile certify's kernels once here when they are not cached, before the workers
     would all compile them at once (jamcert.warmup)."""
-    from .warmup import cached, sentinel_kernels, warmup
+    from .warmup import cached, sentinel_kernels, warm_certify
 
-    kernels = sentinel_kernels("certify", rigorous=bool(options.get("rigorous")))
+    rigorous = bool(options.get("rigorous"))
+    kernels = sentinel_kernels("certify", rigorous=rigorous)
     if os.environ.get("NUMBA_DISABLE_JIT", "0") not in ("", "0") or all(cached(*k) for k in kernels):
         return
     print("jamcert: warming the numba cache once before the workers start", file=stream, flush=True)
-    warmup(only="certify", stream=stream)
+    warm_certify(rigorous=rigorous, stream=stream)
 
 
 def _certify_defaults() -> dict:

@@ -242,6 +242,28 @@ def _certify_scenes(names_rigorous):
         certify(scene(name), rigorous=rigorous)
 
 
+#: The scenes of the certify stages, with whether each is proved (rigorous where jammed).
+CERTIFY_SCENES_2D = (("fig5", True), ("fig5_flexible", False), ("three_contacts_nonconcurrent", False),
+                     ("disk_among_three", True), ("square_lattice_disks", False),
+                     ("triangular_lattice_disks", True))
+CERTIFY_SCENES_3D = (("sphere_among_four", True), ("ellipsoid_among_six", True))
+
+
+def warm_certify(rigorous: bool = True, stream=None) -> float:
+    """Compile certify's kernels in this process: the scenes of the stages ``scenes-2d`` and
+    ``scenes-3d``, with the proof only when ``rigorous`` (its interval kernels are the larger
+    part of the compile time).  What `jamcert.batch` runs before its workers start, so that
+    they load the kernels instead of each compiling them.  Returns the seconds it took.
+    """
+    stream = sys.stderr if stream is None else stream
+    t0 = time.perf_counter()
+    _certify_scenes([(name, proved and rigorous) for name, proved in CERTIFY_SCENES_2D + CERTIFY_SCENES_3D])
+    seconds = time.perf_counter() - t0
+    print(f"  certify kernels{' (rigorous too)' if rigorous else ''}: {seconds:6.1f} s", file=stream,
+          flush=True)
+    return seconds
+
+
 def _generate_cycle(dim):
     """generate (periodic box) -> snap -> certify --rigorous, as a user's first MD run does."""
     import numpy as np
@@ -265,12 +287,9 @@ def _generate_cycle(dim):
 STAGES = {
     "scenes-2d": ("certify fig5, fig5_flexible, three_contacts_nonconcurrent, disk_among_three, "
                   "square/triangular lattices (periodic), rigorous where jammed",
-                  lambda: _certify_scenes([("fig5", True), ("fig5_flexible", False),
-                                           ("three_contacts_nonconcurrent", False),
-                                           ("disk_among_three", True), ("square_lattice_disks", False),
-                                           ("triangular_lattice_disks", True)])),
+                  lambda: _certify_scenes(CERTIFY_SCENES_2D)),
     "scenes-3d": ("certify sphere_among_four, ellipsoid_among_six, rigorous",
-                  lambda: _certify_scenes([("sphere_among_four", True), ("ellipsoid_among_six", True)])),
+                  lambda: _certify_scenes(CERTIFY_SCENES_3D)),
     "generate-2d": ("generate 20 ellipses (periodic), snap, certify --rigorous",
                     lambda: _generate_cycle(2)),
     "generate-3d": ("generate 20 ellipsoids (periodic), snap, certify --rigorous",
