@@ -10,6 +10,11 @@ line on stderr for a failure (``--debug`` adds the traceback):
 130   interrupted (Ctrl-C)
 141   stdout was closed early (a broken pipe, e.g. ``| head -1``); files are complete
 ====  ==============================================================================
+
+A batch of ``certify`` (several files, ``--jobs``, ``--frames``, ``--results``,
+``--scheduler``) takes the worst of its rows (`jamcert.batch.exit_status`: 0 every packing
+certified, 2 some invalid input, 1 some internal error or a dead worker), 130 on SIGINT
+and 143 on SIGTERM (docs/batches.md).
 """
 
 from __future__ import annotations
