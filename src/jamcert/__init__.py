@@ -52,12 +52,12 @@ def __dir__():
 
 
 if TYPE_CHECKING:  # what static checkers and IDEs see
+    from .batch import certify_many  # noqa: F401
     from .errors import InvalidPackingError, JamcertError, OverlapError, SolverError  # noqa: F401
     from .geometry.contacts import ContactNetwork, contact_network  # noqa: F401
     from .io import load_packing, save_packing  # noqa: F401
     from .packing import DOFModel, Packing, Shape, dof_model  # noqa: F401
     from .pipeline.certificate import Certificate  # noqa: F401
-    from .batch import certify_many  # noqa: F401
     from .pipeline.certify import certify  # noqa: F401
     from .rigidity.assembly import RigidSystem, assemble  # noqa: F401
     from .snap import SnapError, SnapResult, snap_to_contact  # noqa: F401
