@@ -30,7 +30,7 @@ _HOMES = {
     "load_packing": ".io", "save_packing": ".io",
     "DOFModel": ".packing", "Packing": ".packing", "Shape": ".packing", "dof_model": ".packing",
     "Certificate": ".pipeline.certificate",
-    "certify": ".pipeline.certify",
+    "certify": ".pipeline.certify", "certify_many": ".batch",
     "RigidSystem": ".rigidity.assembly", "assemble": ".rigidity.assembly",
     "SnapError": ".snap", "SnapResult": ".snap", "snap_to_contact": ".snap",
 }
@@ -52,6 +52,7 @@ def __dir__():
 
 
 if TYPE_CHECKING:  # what static checkers and IDEs see
+    from .batch import certify_many  # noqa: F401
     from .errors import InvalidPackingError, JamcertError, OverlapError, SolverError  # noqa: F401
     from .geometry.contacts import ContactNetwork, contact_network  # noqa: F401
     from .io import load_packing, save_packing  # noqa: F401
