@@ -126,6 +126,14 @@ def build_parser():
     return ap
 
 
+def _add_packing_source(p):
+    """One packing: ``FILE`` (with the read options) or ``--scene NAME``."""
+    src = p.add_mutually_exclusive_group(required=True)
+    src.add_argument("file", nargs="?", help="the packing file (any format of docs/formats.md)")
+    src.add_argument("--scene", help="a built-in scene (see `jamcert scenes`)")
+    _add_read_options(p, "--format")
+
+
 # ──── export and second-opinion (jamcert.export, docs/exports.md) ─────────────
 
 def _add_export_parsers(sub, debug):
@@ -135,10 +143,7 @@ def _add_export_parsers(sub, debug):
                        "points; contact numbers, rattlers; floppy modes, unjamming motion) as CSV, NPZ, "
                        "GraphML, VTK .vtp (ParaView) or GSD with bonds (OVITO), by extension "
                        "(docs/exports.md).")
-    src = e.add_mutually_exclusive_group(required=True)
-    src.add_argument("file", nargs="?", help="the packing file (any format of docs/formats.md)")
-    src.add_argument("--scene", help="a built-in scene (see `jamcert scenes`)")
-    _add_read_options(e, "--format")
+    _add_packing_source(e)
     e.add_argument("--certificate", metavar="C.json",
                    help="the certificate of this packing (jamcert certify -o); default: certify it now "
                         "with the default options")
@@ -416,10 +421,7 @@ def _add_plot_parser(sub, debug):
                        "forces (width and colour), rattlers and unjamming motion; optionally an "
                        "animation of the motion and the map of delta~ of Eq. (28) (docs/pictures.md). "
                        "Files are written atomically; the format comes from the extension.")
-    src = p.add_mutually_exclusive_group(required=True)
-    src.add_argument("file", nargs="?", help="packing file (any format of docs/formats.md)")
-    src.add_argument("--scene", help="a built-in scene (see `jamcert scenes`)")
-    _add_read_options(p, "--format")
+    _add_packing_source(p)
     p.add_argument("--certificate", metavar="C.json", help="a certificate from `jamcert certify -o C.json`")
     p.add_argument("-o", "--output", metavar="OUT.png", help="the picture (.png, .svg, .pdf, ...)")
     p.add_argument("--animate", metavar="A.gif", help="an animation of the certificate's unjamming motion "

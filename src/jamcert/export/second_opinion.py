@@ -37,6 +37,7 @@ import numpy as np
 
 from ..errors import InvalidPackingError
 from ..geometry.contacts import candidate_pairs, canonical_pairs, pair_geometry
+from ..io.conventions import number
 from ..packing import Packing
 from ..pipeline.fit import certificate_network
 from ..rigidity.spectral import null_spaces, sigma_max_estimate
@@ -109,16 +110,6 @@ def _index(text, offset, where):
     return k
 
 
-def _force(text, where):
-    try:
-        x = float(text)
-    except ValueError:
-        raise InvalidPackingError(f"{where}: force {text!r} is not a number") from None
-    if not np.isfinite(x):
-        raise InvalidPackingError(f"{where}: force {text!r} is not finite")
-    return x
-
-
 def read_lammps_local(path, *, columns=None, id_offset=1, frame=None, scaling="normal") -> OtherForces:
     """Read one frame (default: the last) of a LAMMPS local dump of pair forces.
 
@@ -181,7 +172,7 @@ def read_lammps_local(path, *, columns=None, id_offset=1, frame=None, scaling="n
             raise InvalidPackingError(f"{loc}: {len(parts)} values for {len(header)} columns")
         i.append(_index(parts[at["i"]], id_offset, loc))
         j.append(_index(parts[at["j"]], id_offset, loc))
-        f.append(_force(parts[at["f"]], loc))
+        f.append(number(parts[at["f"]], f"{loc}: force"))
         where.append(loc)
     return _other(i, j, None, f, where, scaling, path)
 
@@ -226,7 +217,7 @@ def read_force_csv(path, *, columns=None, id_offset=0, scaling="pw") -> OtherFor
             j.append(_index(row[at["j"]], id_offset, loc))
             if row[at["f"]] is None or not row[at["f"]].strip():
                 raise InvalidPackingError(f"{loc}: empty force")
-            f.append(_force(row[at["f"]], loc))
+            f.append(number(row[at["f"]], f"{loc}: force"))
             img.append(_image_cells(header, row, loc))
             where.append(loc)
     has = [x is not None for x in img]
