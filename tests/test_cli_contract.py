@@ -69,8 +69,6 @@ def certify_expected(dests, packing):
         return {2}  # how a FILE is read, or a batch of FILEs: refused with --scene
     if "snapped_output" in dests and "snap" not in dests:
         return {2}  # --snapped-output needs --snap
-    if "plot" in dests and packing.dim != 2:
-        return {2}  # --plot draws 2D packings only
     if "snap" in dests:
         return {0, 2}  # a packing with no jamming point near it cannot be snapped: one line, 2
     return {0}
@@ -174,7 +172,6 @@ def test_version(capsys):
     (["certify", "--scene", "fig5", "-o", "cert.txt"], "--output"),
     (["certify", "--scene", "fig5", "--snap", "--snapped-output", "s.pdb"], "--snapped-output"),
     (["certify", "--scene", "fig5", "--plot", "fig.bmpx"], "--plot"),
-    (["certify", "--scene", "sphere_among_four", "--plot", "fig.png"], "--plot"),
     (["certify", "--scene", "fig5", "--bogus"], "--bogus"),
     (["certify", "--scene", "nope"], "nope"),
 ])

@@ -93,3 +93,9 @@ def test_plot_reads_other_formats(tmp_path, capsys):
     write_packing(scenes.sphere_among_four(), sphere)
     assert cli.main(["plot", str(sphere), "--axis", "x", "--basin", "-o", str(tmp_path / "s.pdf")]) == 0
     assert (tmp_path / "s.pdf").read_bytes()[:4] == b"%PDF"
+
+
+def test_certify_plot_draws_a_3d_packing(tmp_path):
+    out = tmp_path / "s.png"
+    assert cli.main(["certify", "--scene", "sphere_among_four", "--plot", str(out)]) == 0
+    assert out.stat().st_size > 0

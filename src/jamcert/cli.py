@@ -98,7 +98,7 @@ def build_parser():
     c.add_argument("--snapped-output", metavar="FILE",
                    help="with --snap: write the snapped packing to FILE (any format of docs/formats.md, "
                         "by extension)")
-    c.add_argument("--plot", metavar="OUT.png", help="draw the packing, forces and motion (2D only)")
+    c.add_argument("--plot", metavar="OUT.png", help="draw the packing, forces and motion (3D: the shadows on the xy plane; jamcert plot has more)")
     from .batch import add_batch_options
 
     add_batch_options(c)  # several files, --jobs, --frames, --results, --scheduler: jamcert.batch
@@ -367,8 +367,6 @@ def _cmd_certify(args):
         return run_batch(args)
     args.file = args.files[0] if args.files else None
     packing, metadata, extra = _load(args)
-    if args.plot and packing.dim != 2:
-        raise _bad("--plot", f"only 2D packings are drawn (this one is {packing.dim}D)", args.plot)
     tol = DEFAULT_CONTACT_TOL if args.contact_tol is None else args.contact_tol
     cert, snap, packing = certify_packing(
         packing, snap=args.snap, contact_tol=tol, gap_tol=args.gap_tol, solver=args.solver,
