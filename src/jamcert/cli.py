@@ -98,7 +98,8 @@ def build_parser():
     c.add_argument("--snapped-output", metavar="FILE",
                    help="with --snap: write the snapped packing to FILE (any format of docs/formats.md, "
                         "by extension)")
-    c.add_argument("--plot", metavar="OUT.png", help="draw the packing, forces and motion (3D: the shadows on the xy plane; jamcert plot has more)")
+    c.add_argument("--plot", metavar="OUT.png",
+                   help="draw the packing, forces and motion (3D: shadows on the xy plane; see jamcert plot)")
     from .batch import add_batch_options
 
     add_batch_options(c)  # several files, --jobs, --frames, --results, --scheduler: jamcert.batch
