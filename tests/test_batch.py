@@ -126,8 +126,8 @@ def test_an_interrupted_batch_resumes_without_redoing_finished_packings(batch, t
     while len(_lines(out)) < k and proc.poll() is None and time.monotonic() < deadline:
         time.sleep(0.005)
     proc.send_signal(sig)
-    _, err = proc.communicate(timeout=120)
-    assert proc.returncode == code, err
+    table, err = proc.communicate(timeout=120)
+    assert proc.returncode == code, err + table + "".join(_lines(out)[-3:])
     first = _lines(out)
     assert k <= len(first) < len(paths), "the signal came too late to test a resume"
     assert "the same command resumes" in err.splitlines()[-1]
@@ -203,6 +203,36 @@ def test_progress_bar_on_a_terminal_and_lines_elsewhere(batch):
     certify_many(paths[:3], progress=True, stream=log)
     assert "3/3" in tty.getvalue() and "\r" in tty.getvalue()
     assert log.getvalue().splitlines()[-1].startswith(f"jamcert: [3/3] {paths[2]}: ")
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
+def test_a_signal_that_library_code_turns_into_an_error_still_stops_the_batch(batch, tmp_path,
+                                                                             monkeypatch, sig):
+    """A compiler (numba, compiling a kernel for the 6th packing on a cold cache) may catch the
+    raised interrupt and raise its own error: that must stop the batch, not become an
+    internal-error row that lets it run on (CI once saw exit 1 instead of 143)."""
+    import jamcert.batch as jb
+
+    real, calls = jb.certify_packing, []
+
+    def certify(packing, **kw):
+        calls.append(1)
+        if len(calls) == 3:
+            try:
+                os.kill(os.getpid(), sig)
+                time.sleep(5)  # interrupted at once by the handler
+            except BaseException as exc:
+                raise RuntimeError("compilation failed") from exc
+        return real(packing, **kw)
+
+    monkeypatch.setattr(jb, "certify_packing", certify)
+    paths, _ = batch
+    out = tmp_path / "rows.jsonl"
+    with pytest.raises(jb.BatchInterrupted) as exc:
+        certify_many(paths[:6], results=out, progress=False)
+    assert exc.value.signum == sig and exc.value.done == 2
+    assert len(_lines(out)) == 2  # the interrupted packing has no row: a rerun redoes it
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # handlers restored
 
 
 def test_a_torn_last_line_is_dropped_and_its_packing_redone(batch, tmp_path, capsys):

@@ -259,6 +259,8 @@ def certify_task(task: Task, options: dict, opt_sha: str) -> dict:
         except (InvalidPackingError, MissingExtraError, OSError) as exc:
             row.update(status="error", error={"kind": "input", "message": _first_line(exc)})
         except Exception as exc:  # noqa: BLE001 - one packing must not stop the batch
+            if _RECEIVED:  # a signal, turned into another exception on its way up
+                raise _interrupt(_RECEIVED[-1]) from exc
             row.update(status="error", error={"kind": "internal",
                                               "message": f"{type(exc).__name__}: {_first_line(exc)}"})
         else:
@@ -504,23 +506,38 @@ class _Terminated(KeyboardInterrupt):
     """SIGTERM, raised like SIGINT's KeyboardInterrupt: no ``except Exception`` of a task takes it."""
 
 
+#: The signals received by the running batch's main thread (`_signals_as_interrupt`).
+_RECEIVED: list[int] = []
+
+
+def _interrupt(signum):
+    return _Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
+
+
 @contextlib.contextmanager
-def _sigterm_as_interrupt():
-    """SIGTERM raises `_Terminated` in the main thread, as SIGINT raises KeyboardInterrupt."""
+def _signals_as_interrupt():
+    """SIGINT and SIGTERM raise KeyboardInterrupt / `_Terminated` in the main thread, and are
+    recorded in `_RECEIVED`: library code that turns the raised interrupt into an ordinary
+    exception (an ``except BaseException`` that re-raises another type, as a compiler may)
+    cannot make a signal into an internal-error row — `certify_task` and the loop of
+    `certify_many` look at the record."""
     import threading
 
+    _RECEIVED.clear()
     if threading.current_thread() is not threading.main_thread():
         yield
         return
 
     def stop(signum, frame):
-        raise _Terminated()
+        _RECEIVED.append(signum)
+        raise _interrupt(signum)
 
-    previous = signal.signal(signal.SIGTERM, stop)
+    previous = {s: signal.signal(s, stop) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
         yield
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for s, h in previous.items():
+            signal.signal(s, h)
 
 
 def _run_serial(tasks, options, opt_sha) -> Iterator[dict]:
@@ -704,8 +721,10 @@ def certify_many(items: Iterable, *, jobs: int = 1, results=None, frames=None, f
     else:
         runner = _run_serial(todo, options_all, opt_sha)
     try:
-        with _sigterm_as_interrupt():
+        with _signals_as_interrupt():
             for row in runner:
+                if _RECEIVED:  # a row computed while a signal came is not kept
+                    raise _interrupt(_RECEIVED[-1])
                 if store is not None:
                     store.append(row)
                 rows.append(dict(row, index=index[row["key"]]))
