@@ -274,7 +274,7 @@ def test_signal_in_a_subprocess_checkpoints_and_resumes_bit_for_bit(tmp_path, re
     proc.stderr.read(4)  # "[md]": the first progress line, the compression is running
     # a random time: the 40 disks compress in ~0.4 s, so a late signal lands after the MD
     # (the writes then finish and the run exits 0: skipped here, tested above)
-    time.sleep(random.uniform(0.0, 0.3))
+    time.sleep(random.uniform(0.0, 0.1))
     proc.send_signal(sig)
     stdout, stderr = proc.communicate(timeout=120)
     if out.exists():  # the run had finished; a signal in the interpreter's teardown, after
