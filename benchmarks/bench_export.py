@@ -14,20 +14,12 @@ from __future__ import annotations
 import argparse
 import os
 import tempfile
-import time
+
+from bench_io_formats import best  # the same best-of-repeat timer (this folder is on sys.path)
 
 from jamcert import certify
 from jamcert.export import analysis_tables, export_analysis, read_forces, second_opinion
 from jamcert.scenes import periodic_rectangular_lattice
-
-
-def best(f, repeat):
-    times, out = [], None
-    for _ in range(repeat):
-        t = time.perf_counter()
-        out = f()
-        times.append(time.perf_counter() - t)
-    return min(times), out
 
 
 def main():
