@@ -282,6 +282,11 @@ class Packing:
         return np.einsum("nik,nk,njk->nij", R, self.semiaxes**2, R)
 
     @property
+    def round(self) -> bool:
+        """Every particle a disk or sphere (all its semiaxes equal)."""
+        return bool(np.all(self.semiaxes == self.semiaxes[:, :1]))
+
+    @property
     def bounding_radii(self) -> np.ndarray:
         """Largest semiaxis of each particle (radius of a bounding sphere)."""
         return self.semiaxes.max(axis=1)

@@ -387,6 +387,22 @@ LDL_BACKWARD_RTOL = 1e-14
 #: 1000 MD spheres from a residual of 1.3e-3 to 4e-12).
 LDL_REFINE_STEPS = 6
 
+#: Static regularisation of the second LDLᵀ attempt, relative to ‖K‖∞: K + δ S with
+#: S = sign(diag K) (+1 on a zero diagonal, e.g. the size row of the snap's KKT matrix,
+#: where the unpivoted factorisation meets a zero pivot).  Refinement against K itself
+#: converges at the rate ~δ‖K⁻¹‖: measured on the KKT matrices of 100 MD ellipsoids and
+#: spheres, 1e-12 gives a backward error ≤ 1e-15 in 2–4 steps; a stall means
+#: cond(K) ≳ 1/δ.
+LDL_REGULARISATION = 1e-12
+
+#: Unknowns above which a solve that neither LDLᵀ attempt reaches is declared
+#: numerically singular instead of handed to SuperLU: COLAMD + partial pivoting fills
+#: the snap's KKT matrices in almost densely (5,888 unknowns of 1000 MD spheres:
+#: 1.0e7 nonzeros in L + U, 4.8 s CPU per factorisation; UMFPACK 2.4 s) and on those
+#: matrices returned |x| ~ 1e10–1e45, a singular system's answer; the failed Newton
+#: polishes spent 67 % of a 310 s snap there.
+LDL_PIVOTED_MAX_N = 3000
+
 # ──── Snap ────────────────────────────────────────────────────────────────────
 
 #: Converged when every contact has |ζ| ≤ tol and ‖A f‖ ≤ tol · ‖|A| |f|‖.

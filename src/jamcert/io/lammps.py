@@ -250,16 +250,12 @@ def _title(packing):
     return f"jamcert packing: dimension {packing.dim}, boundary {b}"
 
 
-def _spheres(packing):
-    return bool(np.all(packing.semiaxes == packing.semiaxes[:, :1]))
-
-
 def write_lammps_data(packing: Packing, path, *, metadata=None, extra=None) -> None:
     """Write ``packing`` atomically as a LAMMPS data file: ``atom_style sphere`` when every
     particle is a disk or sphere, else ``atom_style ellipsoid``; frozen particles are of
     type 2, labelled ``frozen``.  Numbers are written with 17 significant digits."""
     lo, (lx, ly, lz, xy, xz, yz), pos, diam, quats = _columns_3d(packing)
-    sphere = _spheres(packing)
+    sphere = packing.round
     n = packing.n
     types = np.where(packing.frozen, 2, 1)
     g = "{:.17g}".format

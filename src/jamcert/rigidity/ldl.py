@@ -7,8 +7,12 @@ factorisation of the KKT matrix of 1000 MD spheres (5,839 unknowns) took 26.7 s 
 11·10⁶ nonzeros in L + U.  QDLDL (the LDLᵀ of OSQP, the ``qdldl`` package) orders by AMD
 on the symmetric pattern and does not pivot: 0.33 s on the same matrix.  Without
 pivoting it is accurate only for quasi-definite matrices, so every solve is refined
-against K itself and accepted only at a backward error of ``LDL_BACKWARD_RTOL``; else
-SuperLU (partial pivoting) solves it.  May import: errors, tolerances.
+against K itself and accepted only at a backward error of ``LDL_BACKWARD_RTOL``.  A zero
+pivot or a refinement that falls short gets a second factorisation of K + δ S (static
+regularisation, S = sign(diag K)), again refined against K itself; only then, and only
+up to ``LDL_PIVOTED_MAX_N`` unknowns, SuperLU (partial pivoting).  Beyond that size a
+system neither attempt solves is reported numerically singular (cond(K) ≳ 1/δ).
+May import: errors, tolerances.
 """
 
 from __future__ import annotations
@@ -17,7 +21,12 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from ..tolerances import LDL_BACKWARD_RTOL, LDL_REFINE_STEPS
+from ..tolerances import (
+    LDL_BACKWARD_RTOL,
+    LDL_PIVOTED_MAX_N,
+    LDL_REFINE_STEPS,
+    LDL_REGULARISATION,
+)
 
 
 def backward_error(K, x, b, knorm=None) -> float:
@@ -44,6 +53,16 @@ def _refined(K, b, solve, steps):
     return x, err
 
 
+def _ldl(K):
+    """QDLDL's factorisation of the symmetric K (its upper triangle), or None."""
+    try:
+        import qdldl
+
+        return qdldl.Solver(sp.triu(K, format="csc"))
+    except (ImportError, ValueError, RuntimeError):  # missing, or a zero pivot
+        return None
+
+
 def solve_symmetric(K, b) -> np.ndarray:
     """Solve K x = b for a sparse symmetric K (module docstring).
 
@@ -55,26 +74,35 @@ def solve_symmetric(K, b) -> np.ndarray:
     Returns
     -------
     (n,) float array
-        With a backward error ≤ ``LDL_BACKWARD_RTOL`` when QDLDL reached it; otherwise
-        SuperLU's refined answer.
+        With a backward error ≤ ``LDL_BACKWARD_RTOL`` when an LDLᵀ attempt reached it;
+        otherwise (n ≤ ``LDL_PIVOTED_MAX_N``) SuperLU's refined answer.
 
     Raises
     ------
     RuntimeError
-        K is exactly singular (SuperLU's "Factor is exactly singular").
+        K is singular: exactly (SuperLU's "Factor is exactly singular"), or numerically
+        (n > ``LDL_PIVOTED_MAX_N`` and neither LDLᵀ attempt reached the backward error).
     """
     K = sp.csc_matrix(K)
     b = np.asarray(b, dtype=float)
-    try:
-        import qdldl
-
-        lf = qdldl.Solver(sp.triu(K, format="csc"))
-    except (ImportError, ValueError, RuntimeError):  # missing, or a zero pivot
-        lf = None
+    best = np.inf
+    lf = _ldl(K)
+    if lf is not None:
+        x, best = _refined(K, b, lf.solve, LDL_REFINE_STEPS)
+        if best <= LDL_BACKWARD_RTOL:
+            return x
+    diag = K.diagonal()
+    delta = LDL_REGULARISATION * max(float(spla.norm(K, np.inf)), 1e-300)
+    lf = _ldl(K + sp.diags(np.where(diag < 0, -delta, delta), format="csc"))
     if lf is not None:
         x, err = _refined(K, b, lf.solve, LDL_REFINE_STEPS)
+        best = min(best, err)
         if err <= LDL_BACKWARD_RTOL:
             return x
+    if K.shape[0] > LDL_PIVOTED_MAX_N:
+        raise RuntimeError(f"numerically singular: the regularised LDLᵀ (δ = "
+                           f"{LDL_REGULARISATION:g} ‖K‖) refines to a backward error of "
+                           f"{best:.2g} > {LDL_BACKWARD_RTOL:g} ({K.shape[0]} unknowns)")
     lu = spla.splu(K)
     x, _ = _refined(K, b, lu.solve, 1)
     return x

@@ -248,7 +248,7 @@ def snap_to_contact(packing: Packing, *, contacts=None, forces=None, tol: float 
         # which is what the LP chain finds; Newton finds any KKT point of the list, and on
         # 100 MD spheres (p = 1e6) it converged to one with a floppy mode of positive
         # curvature (certify: inconclusive) where the LP chain reached a jamming point
-        auto = ["lp", "newton", "sqp"] if _round(packing) else ["newton", "lp", "sqp"]
+        auto = ["lp", "newton", "sqp"] if packing.round else ["newton", "lp", "sqp"]
         order = {"auto": auto, "newton": ["newton"], "sqp": ["sqp"]}[method]
         allnet = None
     errors = []
@@ -261,12 +261,6 @@ def snap_to_contact(packing: Packing, *, contacts=None, forces=None, tol: float 
                 raise
             errors.append(f"{ROUTE_NAMES[route]}: {exc}")
     raise SnapError("snap_to_contact: every method failed: " + "; ".join(errors))
-
-
-def _round(packing: Packing) -> bool:
-    """Disks or spheres only (every particle's semiaxes equal)."""
-    a = packing.semiaxes
-    return bool(np.all(a == a[:, :1]))
 
 
 #: How the routes are named in error messages and reports.

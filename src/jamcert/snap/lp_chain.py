@@ -295,6 +295,10 @@ def lp_chain(packing: Packing, proposed, grow, tol: float, max_iter: int, amin: 
     dof = dof_model(packing, remove_global_translations=pin)
     unit = dof_scale(dof, d, amin)
     keep = {pair_key(*cc) for cc in proposed}
+    # disks and spheres jam at first order, so their only floppy modes at a jamming point
+    # are rattlers' moves, which the move penalty would merely tidy; without it the LP
+    # has half the columns (1000 MD spheres: 0.9–1.5 s CPU per LP instead of 2.2–3.5 s)
+    penalised = not packing.round
     current = packing
     allnet = all_pairs(current)
     listed = np.array([k in keep for k in net_keys(allnet)], dtype=bool)
@@ -320,7 +324,7 @@ def lp_chain(packing: Packing, proposed, grow, tol: float, max_iter: int, amin: 
                              | np.array([k in keep for k in keys], dtype=bool))
         net = allnet.select(sel)
         keys = [keys[k] for k in sel]
-        step_out, res = _lp_step(current, dof, unit, grow, net, ell)
+        step_out, res = _lp_step(current, dof, unit, grow, net, ell, penalised)
         if step_out is None:
             ell *= 0.25
             history.append((None, None, None, None, ell, 0, False, res.wall_time))
@@ -358,7 +362,9 @@ def lp_chain(packing: Packing, proposed, grow, tol: float, max_iter: int, amin: 
                     f"{np.linalg.norm(total[:, :d], axis=1).max() / amin:.3g} smallest "
                     "semiaxes): the packing is not near a jamming point (it can be compressed "
                     "along a collective mode without overlap)")
-            if step >= 0.99 * ell and actual >= SQP_GOOD_RATIO * dt:
+            # unpenalised, the unloaded particles (rattlers) go to the box's corners: only
+            # the loaded ones say whether ℓ limited the step
+            if (step if penalised else lmove) >= 0.99 * ell and actual >= SQP_GOOD_RATIO * dt:
                 grow_by = LP_FAST_GROWTH if actual >= LP_LINEAR_RATIO * dt else 2.0
                 ell = min(grow_by * ell, SNAP_MAX_STEP)
         else:
@@ -369,8 +375,12 @@ def lp_chain(packing: Packing, proposed, grow, tol: float, max_iter: int, amin: 
         small = abs(dt) <= LP_DONE_DT and (abs(dt) <= LP_DONE_SLOPE * ell or floor)
         # a creep: the LP keeps predicting small gains that the curvature it does not see
         # takes back (hypostatic ellipses near their jamming point: 2e-8 per LP for 140
-        # LPs); Newton, with the Hessian, may finish from there
-        creep = creep + 1 if abs(dt) <= LP_CREEP_DT else 0
+        # LPs); Newton, with the Hessian, may finish from there.  Not for disks and
+        # spheres: they jam at first order, where the LP sees what Newton sees, and their
+        # small gains are contacts being exchanged (1000 MD spheres: ~10 per LP for 12
+        # LPs of 1e-8 each, then the LP gains 1e-15), where every attempt met a singular
+        # system (4 attempts, 16 s of a 38 s snap)
+        creep = creep + 1 if abs(dt) <= LP_CREEP_DT and penalised else 0
         done = small and (was_small or floor)
         # a creep's failed attempt must not hold back the attempt at the chain's end
         due = it >= retry_at[0] if done else (creep >= LP_REPOLISH_LPS and it >= retry_at[1])
@@ -380,9 +390,10 @@ def lp_chain(packing: Packing, proposed, grow, tol: float, max_iter: int, amin: 
                 # still gains, and the Gauss–Newton fallback would close the gaps of a
                 # packing that can still grow (measured: `inconclusive` on the
                 # packing-generation file)
-                out, contacts = _polish(current, dict(zip(keys, y, strict=True)),
-                                        partial(_plain_multipliers, current, dof, unit, grow,
-                                                allnet, keep, ell),
+                # (unpenalised, the LP's own multipliers are a vertex's already)
+                plain = (partial(_plain_multipliers, current, dof, unit, grow, allnet, keep, ell)
+                         if penalised else dict)
+                out, contacts = _polish(current, dict(zip(keys, y, strict=True)), plain,
                                         grow, tol, max_iter, amin, degenerate_ok=done)
             except SnapError as exc:  # not yet close enough: go on
                 polish_error = str(exc)
