@@ -171,6 +171,14 @@ def nematic_order(axes):
     return float(np.linalg.eigvalsh(Q)[-1])
 
 
+def nematic_random(n, d, draws=400, rng=0):
+    """Mean nematic S of ``n`` independent isotropic axes (the finite-N floor, ~1/√n)."""
+    rng = np.random.default_rng(rng)
+    u = rng.normal(size=(draws, n, d))
+    u /= np.linalg.norm(u, axis=2, keepdims=True)
+    return float(np.mean([nematic_order(x) for x in u]))
+
+
 # --------------------------------------------------------------------------- one run
 def _json_default(x):
     if isinstance(x, np.integer):
@@ -264,6 +272,7 @@ def aggregate(records):
         row["rattler_fraction"], row["rattler_fraction_sd"] = _mean_sd(
             [r["n_rattlers"] / r["n"] for r in ok])
         row["bond_order_random"], _ = _mean_sd([r["bond_order_random"] for r in ok])
+        row["nematic_random"] = nematic_random(n, rs[0]["dim"]) if ratio > 1 else None
         row["phi_min"] = min((r["phi"] for r in ok), default=None)
         row["phi_max"] = max((r["phi"] for r in ok), default=None)
         rows.append(row)
@@ -305,7 +314,7 @@ def _shape(row):
 def markdown_table(rows, records, *, command=None):
     """The sweep's tables (markdown): per (shape, α) means ± sd, the slope s_φ, totals."""
     head = ("| fig | shape | α | N | seeds | φ_J | Z̄ (backbone) | Z̄ (rattlers counted) "
-            "| rattlers / N | bond order (random) | nematic S | p (measurement) "
+            "| rattlers / N | bond order (random) | nematic S (random) | p (measurement) "
             "| collisions / particle | CPU s |")
     lines = []
     if command:
@@ -314,12 +323,13 @@ def markdown_table(rows, records, *, command=None):
     for r in rows:
         bo = ("—" if r["bond_order"] is None else
               f"{r['bond_order']:.3f} ({r['bond_order_random']:.3f})")
+        nem = "—" if r["nematic"] is None else f"{r['nematic']:.3f} ({r['nematic_random']:.3f})"
         lines.append(
             f"| {r['fig'][-1]} | {_shape(r)} | {r['ratio']:g} | {r['n']} | {r['n_ok']}/{len(r['seeds'])} "
             f"| {_pm(r['phi'], r['phi_sd'], '.4f')} | {_pm(r['z_mean'], r['z_mean_sd'], '.3f')} "
             f"| {_pm(r['z_with_rattlers'], r['z_with_rattlers_sd'], '.3f')} "
             f"| {_pm(r['rattler_fraction'], r['rattler_fraction_sd'], '.3f')} | {bo} "
-            f"| {_pm(r['nematic'], None, '.3f')} "
+            f"| {nem} "
             f"| {'—' if r['pressure_final'] is None else format(r['pressure_final'], '.2g')} "
             f"| {_pm(r['collisions_per_particle'], None, '.0f')} | {_pm(r['cpu_s'], None, '.0f')} |")
     s = slope_s_phi(records)
@@ -329,6 +339,10 @@ def markdown_table(rows, records, *, command=None):
             f"Slope near the disk point (Eq. 35, least squares over {s['n_points']} packings at "
             f"α ∈ {{{', '.join(f'{a:g}' for a in s['ratios'])}}}, φ_J(1) = {s['phi_disk']:.4f}): "
             f"s_φ = {s['s_phi']:.3f} (paper: {PAPER['s_phi']}).")
+        disk = [r for r in rows if r["fig"] == "fig2" and r["ratio"] == 1.0][0]
+        chords = [f"{r['ratio']:g}: {(r['phi'] / disk['phi'] - 1) / (r['ratio'] - 1):.3f}"
+                  for r in rows if r["fig"] == "fig2" and 1.0 < r["ratio"] <= 1.5]
+        lines.append(f"Chord slopes (φ̄_J(α)/φ̄_J(1) − 1)/(α − 1), α ≤ 1.5: {'; '.join(chords)}.")
     cpu = sum(r["cpu_s"] for r in records)
     by_fig = {f: sum(r["cpu_s"] for r in records if r["fig"] == f) for f in ("fig1", "fig2")}
     lines.append(
@@ -400,7 +414,7 @@ def plot_figure(rows, fig, path, records=None):
     else:
         s = slope_s_phi(records or [])
         if s is not None:
-            aa = np.linspace(1.0, 1.3, 20)
+            aa = np.linspace(1.0, 1.15, 20)
             ax1.plot(aa, s["phi_disk"] * (1 + PAPER["s_phi"] * (aa - 1)), "k--", lw=1,
                      label=f"paper Eq. (35): s_φ = {PAPER['s_phi']}")
         ax2.axhline(4.0, color="0.6", ls=":", lw=1)
@@ -539,7 +553,7 @@ def main(argv=None):
     shown = argv if argv is not None else sys.argv[1:]
     cmd = "PYTHONPATH=src python3 benchmarks/fig1_fig2.py " + " ".join(shown)
     if a.report:
-        records = cached_records(a.cache)
+        records = [r for r in cached_records(a.cache) if a.only in (None, r["fig"])]
     else:
         tasks = make_tasks(seeds=seeds, n2=n2, n3=n3, pressure=a.pressure, quick=a.quick,
                            only=a.only)
