@@ -46,7 +46,7 @@ import numpy as np
 
 from jamcert.io.atomic import atomic_write
 
-ELLIPSE_RATIOS = (1.0, 1.05, 1.1, 1.2, 1.3, 1.5, 1.75, 2.0, 2.5)
+ELLIPSE_RATIOS = (1.0, 1.02, 1.05, 1.1, 1.2, 1.3, 1.5, 1.75, 2.0, 2.5)
 ELLIPSOID_RATIOS = (1.0, 1.1, 1.2, 1.35, 1.5, 1.75, 2.0)
 BETAS = (0.0, 0.5, 1.0)
 QUICK_ELLIPSE_RATIOS = (1.0, 1.5)
@@ -61,8 +61,10 @@ PAPER = {
     "s_phi": 0.454,
 }
 
-#: Ellipse ratios used for the slope s_φ of φ_J/φ_J(1) = 1 + s_φ (α − 1) (Eq. 35).
-SLOPE_RATIOS = (1.0, 1.05, 1.1)
+#: Ellipse ratios used for the slope s_φ of φ_J/φ_J(1) = 1 + s_φ (α − 1) (Eq. 35): the
+#: theory is first order in α − 1, and the chord slope already falls by 1/7 from
+#: α = 1.05 to 1.1 (docs/figs12.md), so α − 1 ≤ 0.05.
+SLOPE_RATIOS = (1.0, 1.02, 1.05)
 
 DEFAULT_CACHE = Path.home() / ".cache" / "jamcert-bench" / "figs12"
 REPO = Path(__file__).resolve().parents[1]

@@ -116,7 +116,7 @@ def test_rotation_and_nematic_order_against_scipy(figs):
 def test_the_slope_is_a_least_squares_fit(figs):
     recs = [dict(fig="fig2", contact_network=True, ratio=a, phi=0.84 * (1 + 0.4 * (a - 1)))
             for a in (1.0, 1.05, 1.1, 1.5)]
-    s = figs.slope_s_phi(recs)
+    s = figs.slope_s_phi(recs, ratios=(1.0, 1.05, 1.1))
     assert s["s_phi"] == pytest.approx(0.4, rel=1e-9) and s["n_points"] == 2  # α = 1.5 unused
 
 
