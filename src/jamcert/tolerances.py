@@ -551,6 +551,12 @@ LP_DONE_SLOPE = 1e-4
 #: 2e-8 per LP for 140 LPs, the curvature taking back what the linear model promised.
 LP_CREEP_DT = 1e-7
 
+#: ... or a gain below this fraction of ℓ: 1000 MD ellipses (α = 1.5, p = 1e4) crept by
+#: 1.2–1.7e-7 per LP at ℓ = 3.9e-4 (3.8e-4 ℓ) for 10+ LPs, never below LP_CREEP_DT; a
+#: climb along a first-order flex gains ∝ ℓ with a larger slope (3e-3 ℓ measured on the
+#: packing-generation file), a creep from curvature ∝ ℓ².
+LP_CREEP_SLOPE = 1e-3
+
 #: LPs between two polish attempts after a failed one (each costs a few KKT
 #: factorisations), and LPs of a creep before one.
 LP_REPOLISH_LPS = 4
@@ -569,6 +575,14 @@ LP_MIN_DELTA = 1e-13
 #: near a jamming point.  Measured on the packing-generation file: 30+ such LPs in a row,
 #: each gaining 2e-6–1.8e-5 in log-size with no slowing (docs/snap.md).
 LP_CLIMB_LPS = 10
+
+#: A slow climb: this many LPs in a row in a creep (LP_CREEP_DT / LP_CREEP_SLOPE) whose
+#: gains do not decay (the last third's mean ≥ half the first third's) while every polish
+#: tried among them failed, and the chain stops: the state densifies along a soft
+#: collective mode, far from a jamming point.  Measured on 1000 MD ellipses (α = 1.5,
+#: p = 1e4): 1.2–1.7e-7 per LP at ℓ = 3.9e-4 from LP 13 to LP 100+, every Newton polish
+#: asking for steps of 0.7–1.1 particle sizes.
+LP_SLOW_CLIMB_LPS = 24
 
 # ──── Generator ───────────────────────────────────────────────────────────────
 

@@ -54,6 +54,7 @@ from ..tolerances import (
     LP_ACTIVE,
     LP_CLIMB_LPS,
     LP_CREEP_DT,
+    LP_CREEP_SLOPE,
     LP_DELTA0_FACTOR,
     LP_DONE_DT,
     LP_DONE_SLOPE,
@@ -65,6 +66,7 @@ from ..tolerances import (
     LP_NEAR_RADII,
     LP_PROPOSE_MAX_ZETA,
     LP_REPOLISH_LPS,
+    LP_SLOW_CLIMB_LPS,
     LP_TOUCH_FLOOR,
     POLISH_ZETA,
     SNAP_MAX_STEP,
@@ -308,6 +310,7 @@ def lp_chain(packing: Packing, proposed, grow, tol: float, max_iter: int, amin: 
     log_scale = 0.0
     history, polish_error, was_small, climb, creep = [], None, False, 0, 0
     retry_at = [0, 0]  # the next LP at which a polish may be tried: at the end, in a creep
+    polish_failed = 0  # failed polishes during the current creep
     if float(np.abs(allnet.zeta[listed]).max(initial=0.0)) <= POLISH_ZETA:
         # the proposed contacts touch already: the packing sits at (or within rounding of)
         # the jamming point of that network, where the LP gains nothing at first order and
@@ -380,10 +383,23 @@ def lp_chain(packing: Packing, proposed, grow, tol: float, max_iter: int, amin: 
         # small gains are contacts being exchanged (1000 MD spheres: ~10 per LP for 12
         # LPs of 1e-8 each, then the LP gains 1e-15), where every attempt met a singular
         # system (4 attempts, 16 s of a 38 s snap)
-        creep = creep + 1 if abs(dt) <= LP_CREEP_DT and penalised else 0
+        creep = (creep + 1 if penalised and (abs(dt) <= LP_CREEP_DT or abs(dt) <= LP_CREEP_SLOPE * ell)
+                 else 0)
+        polish_failed = polish_failed if creep else 0
         done = small and (was_small or floor)
         # a creep's failed attempt must not hold back the attempt at the chain's end
         due = it >= retry_at[0] if done else (creep >= LP_REPOLISH_LPS and it >= retry_at[1])
+        if creep >= LP_SLOW_CLIMB_LPS and polish_failed >= 2:
+            gains = [h[1] for h in history[-creep:] if h[6]]
+            third = max(len(gains) // 3, 1)
+            if len(gains) >= 3 and np.mean(gains[-third:]) >= 0.5 * np.mean(gains[:third]):
+                raise SnapError(
+                    f"snap_to_contact: the LP chain climbs slowly: {creep} LPs in a row gained "
+                    f"{min(gains):.2g}–{max(gains):.2g} each in log-size at trust radius "
+                    f"{ell:.2g} without slowing (total {log_scale:.3g} after {it + 1} LPs), "
+                    f"and {polish_failed} Newton polishes from there failed (last: "
+                    f"{polish_error}): the packing densifies along a soft collective mode and "
+                    "is not near a jamming point (compress it further first)")
         if due:
             try:
                 # a degenerate optimum only where the LP gains nothing: during a creep it
@@ -397,6 +413,7 @@ def lp_chain(packing: Packing, proposed, grow, tol: float, max_iter: int, amin: 
                                         grow, tol, max_iter, amin, degenerate_ok=done)
             except SnapError as exc:  # not yet close enough: go on
                 polish_error = str(exc)
+                polish_failed = polish_failed + 1 if creep else 0
                 retry_at[0 if done else 1] = it + LP_REPOLISH_LPS
             else:
                 return ChainResult(out, total, log_scale, it + 1, history, contacts)
