@@ -114,10 +114,19 @@ IS_NPOP = 12  # heap pops (events taken from the heap, stale or not)
 IS_NSTALE = 13  # popped events found invalid (discarded or re-predicted)
 IS_NSIFT = 14  # heap sift steps (swaps while restoring the heap order)
 IS_NRECHECK = 15  # re-check events (capped ellipsoid searches resumed)
-N_ISTATE = 16
+IS_NSEARCH = 16  # pair searches that reached the conservative advancement (>= 1 CA step)
+IS_NHIT = 17  # of those, searches that ended in a collision time before their t_end
+IS_NCA_MISS = 18  # CA steps of the searches that ended without a collision time
+IS_NCA_NEAR = 19  # CA steps taken with the gap bound h below CA_NEAR_GAP * R (near contact)
+IS_NPW_CHECK = 20  # PW evaluations outside the CA steps (Newton sign checks, root bracket)
+N_ISTATE = 21
 #: names of the profile counters, in istate order from IS_NPREDICT
 PROFILE_KEYS = ("predictions", "pair_times", "ca_steps", "heap_pushes", "heap_pops",
-                "stale_events", "heap_sifts", "rechecks")
+                "stale_events", "heap_sifts", "rechecks", "ca_searches", "ca_hits",
+                "ca_steps_miss", "ca_steps_near", "pw_checks")
+#: relative gap (units of the smaller bounding radius) under which a CA step counts as
+#: "near contact" in the profile counter IS_NCA_NEAR (a diagnostic, decides nothing)
+CA_NEAR_GAP = 1e-2
 
 #: Iteration cap of the conservative advancement; a search that reaches it schedules a
 #: "check" event at the point reached (safe: the pair is re-predicted from there).
@@ -732,11 +741,16 @@ def _ellipsoid_time(x, v, q, w, tloc, a, rb, sph, fpar, istate, i, j, shift, t0,
         return np.inf
     dt_prev = 0.0
     lam = -1.0
-    for _ in range(MAX_CA_ITER):
+    istate[IS_NSEARCH] += 1
+    near = CA_NEAR_GAP * min(rb[i], rb[j])
+    for it in range(MAX_CA_ITER):
         istate[IS_NCA] += 1
         zeta, zdot, h, lam = _pair_scalars(x, v, q, w, tloc, a, g, i, j, shift, t, lam)
+        if h < near:
+            istate[IS_NCA_NEAR] += 1
         if h < tol:
             if zdot < 0.0:
+                istate[IS_NHIT] += 1
                 return t
             # touching (or a rounding-level overlap) but separating: move on
             dt = max(max(h, tol) / vb, 2.0 * dt_prev)
@@ -747,25 +761,29 @@ def _ellipsoid_time(x, v, q, w, tloc, a, rb, sph, fpar, istate, i, j, shift, t0,
             elif zdot < 0.0:
                 dtn = -zeta / zdot
                 if dtn > dt and t + dtn < t_end:
+                    istate[IS_NPW_CHECK] += 1
                     z2, zd2, h2, l2 = _pair_scalars(x, v, q, w, tloc, a, g, i, j, shift,
                                                     t + dtn, lam)
                     if z2 < 0.0 or (h2 < tol and zd2 < 0.0):
+                        istate[IS_NHIT] += 1
                         return _bracket_root(x, v, q, w, tloc, a, g, i, j, shift, t + dt,
-                                             t + dtn, z2, tol)
+                                             t + dtn, z2, tol, istate)
                     if zd2 < 0.0:
                         # still closing past the Newton point: accept the jump
                         dt = dtn
         dt_prev = dt
         t += dt
         if t >= t_end:
+            istate[IS_NCA_MISS] += it + 1
             return np.inf
     istate[IS_MAXITER] += 1
     return t
 
 
 @_jit
-def _bracket_root(x, v, q, w, tloc, a, g, i, j, shift, lo, hi, zhi, tol):
+def _bracket_root(x, v, q, w, tloc, a, g, i, j, shift, lo, hi, zhi, tol, istate):
     """Root of ζ in [lo, hi] with ζ(lo) > 0 ≥ ζ(hi) (Illinois regula falsi)."""
+    istate[IS_NPW_CHECK] += 1
     zlo, zdlo, hlo, lam = _pair_scalars(x, v, q, w, tloc, a, g, i, j, shift, lo)
     if hlo < tol and zdlo < 0.0:
         return lo
@@ -778,6 +796,7 @@ def _bracket_root(x, v, q, w, tloc, a, g, i, j, shift, lo, hi, zhi, tol):
         tm = (lo * zhi - hi * zlo) / (zhi - zlo)
         if not (lo < tm < hi):
             tm = 0.5 * (lo + hi)
+        istate[IS_NPW_CHECK] += 1
         zm, zdm, hm, lam = _pair_scalars(x, v, q, w, tloc, a, g, i, j, shift, tm, lam)
         if zm >= 0.0 and hm < tol:
             return tm
