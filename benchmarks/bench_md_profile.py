@@ -38,7 +38,7 @@ LABEL = {"spheres": "mono spheres", "disks": "binary disks",
          "ellipses": "binary ellipses α = 2", "ellipsoids": "ellipsoids 1 : 1.22 : 1.5"}
 COLUMNS = ("predictions", "pair_times", "ca_steps", "heap_pushes", "heap_pops",
            "stale_events", "heap_sifts", "transfers", "rechecks", "ca_searches", "ca_hits",
-           "ca_steps_miss", "ca_steps_near", "pw_checks")
+           "ca_steps_miss", "ca_steps_near", "ca_fallbacks")
 
 
 def profile(case, n, pressure, seed):

@@ -561,9 +561,10 @@ LP_CLIMB_LPS = 10
 #: diameters, so 1e-12 leaves three to four digits of headroom at p = 1e9 (gaps ~1e-9).
 MD_CONTACT_TOL = 1e-12
 
-#: Below this relative gap (units of R) a separating pair advances by step doubling
-#: instead of h / V steps (the sign of ζ is checked at every step).
-MD_SEPARATION_DOUBLING_GAP = 1e-3
+#: The exact rate ḟ of the projection gap (second-order conservative step) is lowered by
+#: this fraction of the pair's speed bound: λ converges to ~2 ulp, so the computed ḟ is
+#: off by ~1e-15 of it; 1e-9 covers that with room and shortens no step measurably.
+MD_RATE_MARGIN = 1e-9
 
 #: A gap in the sorted collision counts separates contacts from other pairs only when
 #: the counts on its two sides differ by at least this factor.  Contact counts are

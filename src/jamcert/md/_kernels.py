@@ -27,9 +27,9 @@ Model (Donev, Torquato & Stillinger, J. Comput. Phys. 202, 737 (2005), simplifie
   inlined (see ``_jit_nonrt``): nothing in it allocates.
 * Collision times: disks/spheres exactly (quadratic with growth); ellipses/ellipsoids
   by conservative advancement on a rigorous lower bound of the Euclidean gap
-  (h ≥ (r·n̂)(1 − 1/μ), from the separating plane of the μ-scaled pair) with the
-  closing-speed bound |v_rel| + |ω_A| R_A + |ω_B| R_B + g (R_A + R_B), accelerated by
-  Newton steps on ζ(t) that are accepted only after a sign check.
+  (h = (r·n̂)(1 − 1/μ), the projection gap on the normal n̂ of the separating plane of
+  the μ-scaled pair), kept along that fixed n̂ by first- and second-order bounds of its
+  rate (``_ellipsoid_time``).
 """
 
 from collections import namedtuple
@@ -40,7 +40,7 @@ import numpy as np
 from ..geometry.pw import MAX_NEWTON as _PW_MAX_NEWTON
 from ..geometry.pw import f_lambda_derivatives, inv_sym, pw_lambda, safeguarded_newton_step
 from ..geometry.pw import matvec as _mv
-from ..tolerances import MD_SEPARATION_DOUBLING_GAP
+from ..tolerances import MD_RATE_MARGIN
 
 _jit = nb.njit(cache=True)
 #: Hot helpers are inlined at numba-IR level: a call that numba does not inline passes
@@ -118,12 +118,12 @@ IS_NSEARCH = 16  # pair searches that reached the conservative advancement (>= 1
 IS_NHIT = 17  # of those, searches that ended in a collision time before their t_end
 IS_NCA_MISS = 18  # CA steps of the searches that ended without a collision time
 IS_NCA_NEAR = 19  # CA steps taken with the gap bound h below CA_NEAR_GAP * R (near contact)
-IS_NPW_CHECK = 20  # PW evaluations outside the CA steps (Newton sign checks, root bracket)
+IS_NCA_FALLBACK = 20  # CA steps that used the (non-rigorous) step doubling while touching
 N_ISTATE = 21
 #: names of the profile counters, in istate order from IS_NPREDICT
 PROFILE_KEYS = ("predictions", "pair_times", "ca_steps", "heap_pushes", "heap_pops",
                 "stale_events", "heap_sifts", "rechecks", "ca_searches", "ca_hits",
-                "ca_steps_miss", "ca_steps_near", "pw_checks")
+                "ca_steps_miss", "ca_steps_near", "ca_fallbacks")
 #: relative gap (units of the smaller bounding radius) under which a CA step counts as
 #: "near contact" in the profile counter IS_NCA_NEAR (a diagnostic, decides nothing)
 CA_NEAR_GAP = 1e-2
@@ -599,7 +599,7 @@ def _pw_lambda3(r0, r1, r2, A, B, lam0):
 
 @_jit_inline
 def _pair_scalars3(x, v, q, w, tloc, a, g, i, j, shift, t, lam0):
-    """3D ``_pair_scalars``: ζ, dζ/dt, h and λ with scalars and tuples only."""
+    """3D ``_pair_scalars``: ζ, dζ/dt, h, λ, n̂·v_rel and ḟ with scalars and tuples only."""
     scale = 1.0 + g * t
     gs = g / scale
     dti = t - tloc[i]
@@ -621,7 +621,8 @@ def _pair_scalars3(x, v, q, w, tloc, a, g, i, j, shift, t, lam0):
     zeta = sl * rn0 - 1.0
     pa0, pa1, pa2 = _mv3(A, n0, n1, n2)
     pb0, pb1, pb2 = _mv3(B, n0, n1, n2)
-    term = 2.0 * ((v[j, 0] - v[i, 0]) * n0 + (v[j, 1] - v[i, 1]) * n1 + (v[j, 2] - v[i, 2]) * n2)
+    vn = (v[j, 0] - v[i, 0]) * n0 + (v[j, 1] - v[i, 1]) * n1 + (v[j, 2] - v[i, 2]) * n2
+    term = 2.0 * vn
     # n·(ω × u) = ω·(u × n)
     rotb = (w[j, 0] * (pb1 * n2 - pb2 * n1) + w[j, 1] * (pb2 * n0 - pb0 * n2)
             + w[j, 2] * (pb0 * n1 - pb1 * n0))
@@ -632,22 +633,34 @@ def _pair_scalars3(x, v, q, w, tloc, a, g, i, j, shift, t, lam0):
     zdot = sl * term
     nn = np.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
     rn = rn0 / nn
+    vu = vn / nn
+    fdot = -np.inf
     if zeta > -1.0:
-        h = rn * (1.0 - 1.0 / np.sqrt(1.0 + zeta))
+        mu = np.sqrt(1.0 + zeta)
+        h = rn * (1.0 - 1.0 / mu)
+        if sl > 0.0:
+            fdot = vu * (1.0 - 1.0 / mu) + zdot / (2.0 * sl * mu * nn)
     else:
         h = -np.inf
     if flag == 1:
         zeta = -1.0
         h = -np.inf
-    return zeta, zdot, h, lam
+    return zeta, zdot, h, lam, vu, fdot
 
 
 @_jit_inline
 def _pair_scalars(x, v, q, w, tloc, a, g, i, j, shift, t, lam0=-1.0):
-    """ζ, dζ/dt, gap lower bound h and λ of ``pair_eval``, without allocation.
+    """ζ, dζ/dt, gap lower bound h, λ, n̂·v_rel and ḟ of ``pair_eval``, without allocation.
 
-    The conservative advancement needs only these four numbers; they are computed with
-    scalars (the same formulas as ``pair_eval``; 3D: ``_pair_scalars3``).
+    The conservative advancement needs only these numbers; they are computed with
+    scalars (the same formulas as ``pair_eval``; 3D: ``_pair_scalars3``).  n̂ is the
+    unit normal (i → j) of the separating plane that gives h, and ḟ the exact time
+    derivative of the projection gap f(u, t) = u·r − h_i(u) − h_j(−u) along the fixed
+    direction u = n̂ (h_k the support functions; f = h at this t).  The support points
+    of the unscaled particles are (r_C − r_k)/μ, so by the envelope theorem
+    ḟ = u·v_rel − Σ_k [u_k·(ω_k × ρ_k) + (g / (1 + g t)) u_k·ρ_k] (u_i = u, u_j = −u),
+    which with n = Y⁻¹ r and the dζ/dt formula of ``pair_eval`` is
+    ḟ = u·v_rel (1 − 1/μ) + ζ̇ / (2 λ (1 − λ) μ |n|).
     """
     d = x.shape[1]
     if d != 2:
@@ -685,7 +698,8 @@ def _pair_scalars(x, v, q, w, tloc, a, g, i, j, shift, t, lam0=-1.0):
     pa1 = a01 * n0 + a11 * n1
     pb0 = b00 * n0 + b01 * n1
     pb1 = b01 * n0 + b11 * n1
-    term = 2.0 * ((v[j, 0] - v[i, 0]) * n0 + (v[j, 1] - v[i, 1]) * n1)
+    vn = (v[j, 0] - v[i, 0]) * n0 + (v[j, 1] - v[i, 1]) * n1
+    term = 2.0 * vn
     # n·(ω × u) = ω (n1 u0 − n0 u1) in 2D
     term -= lam * (2.0 * w[j, 0] * (n1 * pb0 - n0 * pb1) + 2.0 * gs * (n0 * pb0 + n1 * pb1))
     term -= (1.0 - lam) * (2.0 * w[i, 0] * (n1 * pa0 - n0 * pa1)
@@ -693,25 +707,58 @@ def _pair_scalars(x, v, q, w, tloc, a, g, i, j, shift, t, lam0=-1.0):
     zdot = sl * term
     nn = np.sqrt(n0 * n0 + n1 * n1)
     rn = (r0 * n0 + r1 * n1) / nn
+    vu = vn / nn
+    fdot = -np.inf
     if zeta > -1.0:
-        h = rn * (1.0 - 1.0 / np.sqrt(1.0 + zeta))
+        mu = np.sqrt(1.0 + zeta)
+        h = rn * (1.0 - 1.0 / mu)
+        if sl > 0.0:
+            fdot = vu * (1.0 - 1.0 / mu) + zdot / (2.0 * sl * mu * nn)
     else:
         h = -np.inf
     if flag == 1:
         zeta = -1.0
         h = -np.inf
-    return zeta, zdot, h, lam
+    return zeta, zdot, h, lam, vu, fdot
 
 
 @_jit
 def _ellipsoid_time(x, v, q, w, tloc, a, rb, sph, fpar, istate, i, j, shift, t0, t_end):
     """First contact time in [t0, t_end) of an ellipse/ellipsoid pair; inf if none.
 
-    Conservative advancement: h (a lower bound of the Euclidean gap) cannot close
-    faster than ``vb`` = |v_rel| + |ω_i| R_i + |ω_j| R_j + g (R_i + R_j), so no contact
-    occurs within h / vb.  Newton steps on ζ(t) are taken only when the sign check at
-    the Newton point confirms them (ζ < 0 there: a bracket, solved by Illinois
-    regula falsi; ζ > 0 and still closing: accepted).
+    Conservative advancement on the gap along a fixed direction.  At time t the PW
+    solution (Eq. 25–27) gives the separating plane of the μ-scaled pair, unit normal
+    n̂ (i → j), and h = (r·n̂)(1 − 1/μ): the gap between the projections of the two
+    unscaled particles on n̂, a lower bound of their Euclidean distance.  For the fixed
+    u = n̂(t) the projection gap f(u, t') = u·r(t') − h_i(u, t') − h_j(u, t') (h_k the
+    support functions) bounds the distance at every t' from below, and in free flight
+    it changes at a rate ≥ u·v_rel − W with
+
+        W = (1 + g t_end) (|ω_i| (a_i,max − a_i,min) + |ω_j| (a_j,max − a_j,min))
+            + g (R_i + R_j):
+
+    a rotation moves a support function by u·(ω × s) = ω·(s × u), and an ellipsoid's
+    support point s (from its centre) lies off the axis u by |s × u| ≤ a_max − a_min
+    (|s × u|² = Var(a²)/E(a²) under the weights u_k² of the body frame, largest on the
+    two extreme semiaxes); growth adds g h(u) ≤ g R.  So no contact occurs within
+    h / (W − u·v_rel), and none before t_end when u·v_rel ≥ W.  (The isotropic
+    |v_rel| + W, used while touching, is never smaller.)
+
+    Second order: with ḟ the exact rate of that f at t (``_pair_scalars``),
+    f(u, t + τ) ≥ h + ḟ τ − M τ² / 2 for τ ≤ t_end − t, where
+    M = Σ_k [2 g |ω_k| (a_max − a_min) + (1 + g t_end) |ω_k|² C_k] bounds |f''|: with the
+    body-frame direction u_b rotating at |ω|, h = (1 + g t) H(u_b), H = √(u_bᵀ D u_b),
+    H'' = (u̇_bᵀ D u̇_b − (s·u̇_b)²)/H − H |u̇_b|² + s_⊥·ü_b (s_⊥ ⊥ u_b, |s_⊥| ≤ a_max −
+    a_min), so |H''| ≤ |ω|² C_k, C_k = (a_max − a_min)(2 a_max + a_min)/a_min (0 for a
+    sphere).  The step is the first root of that quadratic when it is longer than
+    the first-order one: for pairs that separate along n̂ it is ≈ 2 ḟ / M, and for a
+    closing pair it is a Newton step on f from below, so the gap shrinks quadratically
+    (h → ≈ M h² / (2 ḟ²)) and the contact is reached in a few steps without the
+    sign-checked Newton jumps on ζ used before (they could jump over a root when ζ(t)
+    is not monotone: tests/test_md_ca.py has such a pair).  Every step is rigorous up
+    to rounding; the one exception is a touching pair with zdot ≥ 0 but ḟ ≤ 0 (rounding
+    noise between the two rates), which falls back to the former step doubling and is
+    counted (``IS_NCA_FALLBACK``).
     """
     g = fpar[FP_G]
     tol = fpar[FP_TOL] * min(rb[i], rb[j])
@@ -734,9 +781,18 @@ def _ellipsoid_time(x, v, q, w, tloc, a, rb, sph, fpar, istate, i, j, shift, t0,
     wi = _norm(w[i]) if sph[i] == 0 else 0.0
     wj = _norm(w[j]) if sph[j] == 0 else 0.0
     vr2 = 0.0
+    ami = rb[i]
+    amj = rb[j]
     for k in range(d):
         vr2 += (v[j, k] - v[i, k]) ** 2
-    vb = (np.sqrt(vr2) + (wi * rb[i] + wj * rb[j]) * scale_end + (rb[i] + rb[j]) * g)
+        ami = min(ami, a[i, k])
+        amj = min(amj, a[j, k])
+    wb = (wi * (rb[i] - ami) + wj * (rb[j] - amj)) * scale_end + (rb[i] + rb[j]) * g
+    vb = np.sqrt(vr2) + wb
+    m2 = (2.0 * g * (wi * (rb[i] - ami) + wj * (rb[j] - amj))
+          + scale_end * (wi * wi * (rb[i] - ami) * (2.0 * rb[i] + ami) / ami
+                         + wj * wj * (rb[j] - amj) * (2.0 * rb[j] + amj) / amj))
+    fmargin = MD_RATE_MARGIN * vb
     if vb <= 0.0:
         return np.inf
     dt_prev = 0.0
@@ -745,32 +801,36 @@ def _ellipsoid_time(x, v, q, w, tloc, a, rb, sph, fpar, istate, i, j, shift, t0,
     near = CA_NEAR_GAP * min(rb[i], rb[j])
     for it in range(MAX_CA_ITER):
         istate[IS_NCA] += 1
-        zeta, zdot, h, lam = _pair_scalars(x, v, q, w, tloc, a, g, i, j, shift, t, lam)
+        zeta, zdot, h, lam, vn, fdot = _pair_scalars(x, v, q, w, tloc, a, g, i, j, shift, t, lam)
         if h < near:
             istate[IS_NCA_NEAR] += 1
+        fd = fdot - fmargin
         if h < tol:
             if zdot < 0.0:
                 istate[IS_NHIT] += 1
                 return t
-            # touching (or a rounding-level overlap) but separating: move on
-            dt = max(max(h, tol) / vb, 2.0 * dt_prev)
+            # touching (or a rounding-level overlap) and separating: f > 0 from just
+            # after now until the second root of h⁺ + ḟ τ − M τ²/2
+            if fd > 0.0 and m2 > 0.0:
+                dt = (fd + np.sqrt(fd * fd + 2.0 * m2 * max(h, 0.0))) / m2
+            elif fd > 0.0:
+                istate[IS_NCA_MISS] += it + 1
+                return np.inf
+            else:
+                istate[IS_NCA_FALLBACK] += 1
+                dt = max(max(h, tol) / vb, 2.0 * dt_prev)
         else:
-            dt = h / vb
-            if zdot > 0.0 and h < MD_SEPARATION_DOUBLING_GAP * rb[i]:
-                dt = max(dt, 2.0 * dt_prev)
-            elif zdot < 0.0:
-                dtn = -zeta / zdot
-                if dtn > dt and t + dtn < t_end:
-                    istate[IS_NPW_CHECK] += 1
-                    z2, zd2, h2, l2 = _pair_scalars(x, v, q, w, tloc, a, g, i, j, shift,
-                                                    t + dtn, lam)
-                    if z2 < 0.0 or (h2 < tol and zd2 < 0.0):
-                        istate[IS_NHIT] += 1
-                        return _bracket_root(x, v, q, w, tloc, a, g, i, j, shift, t + dt,
-                                             t + dtn, z2, tol, istate)
-                    if zd2 < 0.0:
-                        # still closing past the Newton point: accept the jump
-                        dt = dtn
+            cs = wb - vn  # closing-rate bound of the gap along this n̂
+            if cs <= 0.0:
+                istate[IS_NCA_MISS] += it + 1
+                return np.inf
+            dt = h / cs
+            if m2 > 0.0:
+                disc = np.sqrt(fd * fd + 2.0 * m2 * h)
+                dt = max(dt, (fd + disc) / m2 if fd > 0.0 else 2.0 * h / (disc - fd))
+            elif fd >= 0.0:
+                istate[IS_NCA_MISS] += it + 1
+                return np.inf
         dt_prev = dt
         t += dt
         if t >= t_end:
@@ -778,43 +838,6 @@ def _ellipsoid_time(x, v, q, w, tloc, a, rb, sph, fpar, istate, i, j, shift, t0,
             return np.inf
     istate[IS_MAXITER] += 1
     return t
-
-
-@_jit
-def _bracket_root(x, v, q, w, tloc, a, g, i, j, shift, lo, hi, zhi, tol, istate):
-    """Root of ζ in [lo, hi] with ζ(lo) > 0 ≥ ζ(hi) (Illinois regula falsi)."""
-    istate[IS_NPW_CHECK] += 1
-    zlo, zdlo, hlo, lam = _pair_scalars(x, v, q, w, tloc, a, g, i, j, shift, lo)
-    if hlo < tol and zdlo < 0.0:
-        return lo
-    if zhi >= 0.0:
-        return hi
-    if zlo < 0.0:
-        return lo  # cannot happen after a conservative step; collide there (safe)
-    side = 0
-    for _k in range(200):
-        tm = (lo * zhi - hi * zlo) / (zhi - zlo)
-        if not (lo < tm < hi):
-            tm = 0.5 * (lo + hi)
-        istate[IS_NPW_CHECK] += 1
-        zm, zdm, hm, lam = _pair_scalars(x, v, q, w, tloc, a, g, i, j, shift, tm, lam)
-        if zm >= 0.0 and hm < tol:
-            return tm
-        if zm >= 0.0:
-            lo = tm
-            zlo = zm
-            if side == 1:
-                zhi *= 0.5
-            side = 1
-        else:
-            hi = tm
-            zhi = zm
-            if side == -1:
-                zlo *= 0.5
-            side = -1
-        if hi - lo <= 1e-15 * max(1.0, abs(hi)):
-            return lo
-    return lo
 
 
 @_jit_inline
@@ -1238,7 +1261,7 @@ def _contact_geometry(x, v, q, w, tloc, a, g, i, j, shift, t, fb):
     same PW iteration), then n = Y⁻¹ r, n̂ = n/|n| and r_C = r_i + (1 − λ) X_i⁻¹ n.
     """
     d = x.shape[1]
-    zeta, zdot, h, lam = _pair_scalars(x, v, q, w, tloc, a, g, i, j, shift, t, -1.0)
+    zeta, zdot, h, lam, vn, fdot = _pair_scalars(x, v, q, w, tloc, a, g, i, j, shift, t, -1.0)
     scale = 1.0 + g * t
     dti = t - tloc[i]
     dtj = t - tloc[j]
