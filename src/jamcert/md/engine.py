@@ -39,8 +39,12 @@ MAX_EVENTS_PER_COLLISION_BUDGET = 1e9
 #: (α = 1.5) compressed to p = 1e5: 1.0e3 collisions/s searching up to the transfer
 #: time, 3.9e3 with a factor 10.  On 40 binary ellipses (α = 1.5) at p = 1e6, g = 0
 #: (CPU time): factor 0.25 / 0.5 / 1 / 2 / 3 / 10 / 30 gave 6.0 / 7.5 / 8.1 / 7.5 / 7.0 /
-#: 5.9 / 5.3 e3 collisions/s.
-HORIZON_COLLISION_TIMES = 1.0
+#: 5.9 / 5.3 e3 collisions/s.  Since the CA steps on the projection gap (a separating
+#: pair is done in one step), a long search is cheap and the re-checks were a third of
+#: the predictions: 150 binary ellipses (α = 2) to p = 1e4, factor 1 / 4 / 16: 14.9 /
+#: 11.3 / 11.6 CPU µs per collision (predictions 3.42 / 2.47 / 2.41, re-checks 1.04 /
+#: 0.03 / 0); 150 ellipsoids 1 : 1.22 : 1.5 to p = 1e3, factor 1 / 4: 72–75 / 64–66.
+HORIZON_COLLISION_TIMES = 4.0
 
 #: The counters of ``MDEngine.totals``, in the order a checkpoint stores them.
 TOTALS_KEYS = ("collisions", "transfers", "checks", "maxiter", "time")
