@@ -104,6 +104,15 @@ def proj_gap(state, u, t):
     return u @ (cj - ci) - np.sqrt(u @ Pi @ u) - np.sqrt(u @ Pj @ u)
 
 
+def proj_gaps(state, u, ts):
+    """``proj_gap`` at many times at once."""
+    x, v, q, w, a, g = state
+    ci, Pi = lab_states(x, v, q, w, a, g, 0, ts)
+    cj, Pj = lab_states(x, v, q, w, a, g, 1, ts)
+    return ((cj - ci) @ u - np.sqrt(np.einsum("i,tij,j->t", u, Pi, u))
+            - np.sqrt(np.einsum("i,tij,j->t", u, Pj, u)))
+
+
 def kernel_args(x, v, q, w, a, rb, g):
     fpar = np.zeros(K.N_FPAR)
     fpar[K.FP_G] = g
@@ -141,7 +150,7 @@ def test_projection_gap_rate_and_second_order_bound(dim, ratio):
         spread = rb - amin
         W = scale_end * (wn @ spread) + g * rb.sum()
         M = np.sum(2 * g * wn * spread + scale_end * wn**2 * spread * (2 * rb + amin) / amin)
-        f = np.array([proj_gap(state, u, t + tau) for tau in taus])
+        f = proj_gaps(state, u, t + taus)
         assert np.all(f >= h + fdot * taus - 0.5 * M * taus**2 - BOUND_ATOL)
         assert np.all(f >= h - (W - vu) * taus - BOUND_ATOL)
         checked += 1

@@ -566,6 +566,11 @@ MD_CONTACT_TOL = 1e-12
 #: off by ~1e-15 of it; 1e-9 covers that with room and shortens no step measurably.
 MD_RATE_MARGIN = 1e-9
 
+#: The small-box neighbour search tries, per particle, the periodic images whose
+#: fractional offset is within this relative margin beyond the neighbourhoods' reach, so
+#: that rounding of the offset never drops an image that the distance test would keep.
+MD_IMAGE_REACH_SLACK = 1e-9
+
 #: A gap in the sorted collision counts separates contacts from other pairs only when
 #: the counts on its two sides differ by at least this factor.  Contact counts are
 #: broad (∝ force, and forces are roughly exponentially distributed), so neighbouring

@@ -40,7 +40,7 @@ import numpy as np
 from ..geometry.pw import MAX_NEWTON as _PW_MAX_NEWTON
 from ..geometry.pw import f_lambda_derivatives, inv_sym, pw_lambda, safeguarded_newton_step
 from ..geometry.pw import matvec as _mv
-from ..tolerances import MD_RATE_MARGIN
+from ..tolerances import MD_IMAGE_REACH_SLACK, MD_RATE_MARGIN
 
 _jit = nb.njit(cache=True)
 #: Hot helpers are inlined at numba-IR level: a call that numba does not inline passes
@@ -63,7 +63,7 @@ BUF_PREDICT = 30
 BUF_SEARCH = 33
 N_FBUF = 36
 #: int scratch ``ibuf``: [0:3] predict's zero image, [4:7] run's image, [8:11], [12:15],
-#: [16:19], [20:23] the neighbour search's image, cell, reach and width
+#: [16:19], [20:23] the neighbour search's image, cell, lowest image and width
 N_IBUF = 24
 
 # --- status codes (istate[IS_STATUS]) -------------------------------------------------
@@ -1079,26 +1079,31 @@ def _search(S, i):
                     S.scratch_n[cnt, c_] = img[c_]
                 cnt += 1
         return cnt
-    # small periodic box: brute force over particles and images
-    reach = S.ibuf[16:16 + d]
+    # small periodic box: brute force over particles; per particle only the images
+    # whose fractional offset can be within reach (|Δf_k + n_k| ≤ (ρ_i + ρ_j) |Λ⁻ᵀ e_k|,
+    # since f_k = r·(column k of boxinv)), enumerated in the order of the full image
+    # box (k = 0 fastest) so the neighbour lists are those of the full enumeration
+    lo = S.ibuf[16:16 + d]
     width = S.ibuf[20:20 + d]
-    rmax = S.fpar[FP_RHO_CAP]
-    for k in range(d):
-        colk = 0.0
-        for m in range(d):
-            colk += S.boxinv[m, k] ** 2
-        reach[k] = int(np.ceil((S.nrho[i] + rmax) * np.sqrt(colk))) + 1
-    for k in range(d):
-        width[k] = 2 * reach[k] + 1
-    ncomb = 1
-    for k in range(d):
-        ncomb *= width[k]
     for j in range(n):
+        ncomb = 1
+        for k in range(d):
+            colk = 0.0
+            dfk = 0.0
+            for m in range(d):
+                colk += S.boxinv[m, k] ** 2
+                dfk += (S.nc[j, m] - ci[m]) * S.boxinv[m, k]
+            xk = (S.nrho[i] + S.nrho[j]) * np.sqrt(colk) * (1.0 + MD_IMAGE_REACH_SLACK)
+            lo[k] = int(np.ceil(-dfk - xk))
+            width[k] = int(np.floor(-dfk + xk)) - lo[k] + 1
+            if width[k] < 0:
+                width[k] = 0
+            ncomb *= width[k]
         for comb in range(ncomb):
             rem = comb
             zero = True
             for k in range(d):
-                img[k] = rem % width[k] - reach[k]
+                img[k] = rem % width[k] + lo[k]
                 rem //= width[k]
                 if img[k] != 0:
                     zero = False
