@@ -6,8 +6,11 @@ fixed-density run), then the kernels' counters (``MDEngine.profile``,
 loop over a particle's neighbour list), pair collision-time computations,
 conservative-advancement (CA) steps (ellipses/ellipsoids: one PW evaluation each),
 heap pushes, pops, stale pops, sift swaps, transfers (neighbourhood crossings, the
-engine's cell moves) and re-checks (capped ellipsoid searches resumed), with the wall
-µs per collision.
+engine's cell moves), re-checks (capped ellipsoid searches resumed), and for the CA:
+searches that reach it, those that end in a collision time ("hits"), the steps of the
+searches that end without one, the steps taken within 1e-2 R of contact, and the
+steps that fell back to step doubling (``_kernels.IS_NCA_FALLBACK``), with the wall and
+CPU µs per collision.
 
 Run:  PYTHONPATH=src python3 benchmarks/bench_md_profile.py [--pressure 1e4]
       [--cases spheres disks ellipses ellipsoids] [--n 500 500 200 200] [--seed 1]
