@@ -171,7 +171,7 @@ def test_first_root_matches_dense_scan(dim, ratio):
         if zeta_at(state, 0.0)[0] <= 0.0:
             continue
         args = kernel_args(x, v, q, w, a, rb, g)
-        tk = K._ellipsoid_time(*args, 0, 1, np.zeros(dim), 0.0, T_END)
+        tk = K._ellipsoid_time(*args, 0, 1, np.zeros(dim), 0.0, T_END, np.full((2, 1), -1.0), 0)
         assert args[-1][K.IS_MAXITER] == 0
         zs = zetas(state, tgrid)
         neg = np.flatnonzero(zs < 0.0)

@@ -136,7 +136,7 @@ MDState = namedtuple(
     "MDState",
     [
         "x", "v", "q", "w", "tloc", "a", "rb", "sph", "inv_m", "inv_I", "cnt", "ttrans",
-        "box", "boxinv", "periodic", "nc", "nrho", "nb_j", "nb_img", "nb_n", "ncell",
+        "box", "boxinv", "periodic", "nc", "nrho", "nb_j", "nb_img", "nb_n", "nb_lam", "ncell",
         "head", "nxt", "prv", "cellof", "ev_t", "ev_typ", "ev_j", "ev_cj", "ev_img", "hp",
         "hpos", "fbuf", "ibuf", "fpar", "fstate", "istate",
         "log_i", "log_f", "scratch_j", "scratch_n",
@@ -723,7 +723,8 @@ def _pair_scalars(x, v, q, w, tloc, a, g, i, j, shift, t, lam0=-1.0):
 
 
 @_jit
-def _ellipsoid_time(x, v, q, w, tloc, a, rb, sph, fpar, istate, i, j, shift, t0, t_end):
+def _ellipsoid_time(x, v, q, w, tloc, a, rb, sph, fpar, istate, i, j, shift, t0, t_end,
+                    lamc, kk):
     """First contact time in [t0, t_end) of an ellipse/ellipsoid pair; inf if none.
 
     Conservative advancement on the gap along a fixed direction.  At time t the PW
@@ -750,7 +751,9 @@ def _ellipsoid_time(x, v, q, w, tloc, a, rb, sph, fpar, istate, i, j, shift, t0,
     body-frame direction u_b rotating at |ω|, h = (1 + g t) H(u_b), H = √(u_bᵀ D u_b),
     H'' = (u̇_bᵀ D u̇_b − (s·u̇_b)²)/H − H |u̇_b|² + s_⊥·ü_b (s_⊥ ⊥ u_b, |s_⊥| ≤ a_max −
     a_min), so |H''| ≤ |ω|² C_k, C_k = (a_max − a_min)(2 a_max + a_min)/a_min (0 for a
-    sphere).  The step is the first root of that quadratic when it is longer than
+    sphere).  ``lamc[i, kk]`` holds the pair's last PW λ (a warm start for the λ solve,
+    which converges to ~2 ulp from any start; −1: none) and is updated.  The step is
+    the first root of that quadratic when it is longer than
     the first-order one: for pairs that separate along n̂ it is ≈ 2 ḟ / M, and for a
     closing pair it is a Newton step on f from below, so the gap shrinks quadratically
     (h → ≈ M h² / (2 ḟ²)) and the contact is reached in a few steps without the
@@ -796,12 +799,13 @@ def _ellipsoid_time(x, v, q, w, tloc, a, rb, sph, fpar, istate, i, j, shift, t0,
     if vb <= 0.0:
         return np.inf
     dt_prev = 0.0
-    lam = -1.0
+    lam = lamc[i, kk]
     istate[IS_NSEARCH] += 1
     near = CA_NEAR_GAP * min(rb[i], rb[j])
     for it in range(MAX_CA_ITER):
         istate[IS_NCA] += 1
         zeta, zdot, h, lam, vn, fdot = _pair_scalars(x, v, q, w, tloc, a, g, i, j, shift, t, lam)
+        lamc[i, kk] = lam
         if h < near:
             istate[IS_NCA_NEAR] += 1
         fd = fdot - fmargin
@@ -841,13 +845,14 @@ def _ellipsoid_time(x, v, q, w, tloc, a, rb, sph, fpar, istate, i, j, shift, t0,
 
 
 @_jit_inline
-def _pair_time(x, v, q, w, tloc, a, rb, sph, fpar, istate, i, j, sh, t0, t_end):
+def _pair_time(x, v, q, w, tloc, a, rb, sph, fpar, istate, i, j, sh, t0, t_end, lamc, kk):
     istate[IS_NPAIR] += 1
     if sph[i] == 1 and sph[j] == 1:
         g = fpar[FP_G]
         sig = (a[i, 0] + a[j, 0]) * (1.0 + g * t0)
         return t0 + _sphere_pair_time(x, v, tloc, i, j, sh, t0, sig, (a[i, 0] + a[j, 0]) * g)
-    return _ellipsoid_time(x, v, q, w, tloc, a, rb, sph, fpar, istate, i, j, sh, t0, t_end)
+    return _ellipsoid_time(x, v, q, w, tloc, a, rb, sph, fpar, istate, i, j, sh, t0, t_end,
+                           lamc, kk)
 
 
 @_jit_inline
@@ -912,7 +917,8 @@ def predict(S, i, skip, t0):
             t_end = t_hz
             capped = True
         _shift_into(sh, S.box, S.periodic, S.nb_img[i, k])
-        tc = _pair_time(x, v, q, w, tloc, a, rb, sph, fpar, istate, i, j, sh, t0, t_end)
+        tc = _pair_time(x, v, q, w, tloc, a, rb, sph, fpar, istate, i, j, sh, t0, t_end,
+                        S.nb_lam, k)
         if tc < t_end:
             best = tc
             btyp = EV_COLLISION
@@ -1145,13 +1151,14 @@ def _new_neighbourhood(S, i, t):
 
 
 @_jit_inline
-def _remove_from_list(nb_j, nb_img, nb_n, j, i):
+def _remove_from_list(nb_j, nb_img, nb_n, nb_lam, j, i):
     k = 0
     d = nb_img.shape[2]
     while k < nb_n[j]:
         if nb_j[j, k] == i:
             last = nb_n[j] - 1
             nb_j[j, k] = nb_j[j, last]
+            nb_lam[j, k] = nb_lam[j, last]
             for m in range(d):
                 nb_img[j, k, m] = nb_img[j, last, m]
             nb_n[j] = last
@@ -1167,7 +1174,7 @@ def transfer(S, i, t):
     for k in range(S.nb_n[i]):
         j = S.nb_j[i, k]
         if j != i:
-            _remove_from_list(S.nb_j, S.nb_img, S.nb_n, j, i)
+            _remove_from_list(S.nb_j, S.nb_img, S.nb_n, S.nb_lam, j, i)
     S.nb_n[i] = 0
     if use_grid:
         _cell_remove(S, i)
@@ -1186,6 +1193,7 @@ def transfer(S, i, t):
     for k in range(cnt):
         j = S.scratch_j[k]
         S.nb_j[i, k] = j
+        S.nb_lam[i, k] = -1.0
         for c_ in range(S.x.shape[1]):
             S.nb_img[i, k, c_] = S.scratch_n[k, c_]
         if j != i:
@@ -1194,6 +1202,7 @@ def transfer(S, i, t):
                 S.istate[IS_STATUS] = ST_NB_OVERFLOW
                 return
             S.nb_j[j, m] = i
+            S.nb_lam[j, m] = -1.0
             for c in range(S.nb_img.shape[2]):
                 S.nb_img[j, m, c] = -S.scratch_n[k, c]
             S.nb_n[j] = m + 1
@@ -1232,6 +1241,7 @@ def rebuild(S):
             return
         for k in range(cnt):
             S.nb_j[i, k] = S.scratch_j[k]
+            S.nb_lam[i, k] = -1.0
             for c_ in range(S.x.shape[1]):
                 S.nb_img[i, k, c_] = S.scratch_n[k, c_]
         S.nb_n[i] = cnt
