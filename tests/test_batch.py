@@ -228,11 +228,12 @@ def test_a_signal_that_library_code_turns_into_an_error_still_stops_the_batch(ba
     monkeypatch.setattr(jb, "certify_packing", certify)
     paths, _ = batch
     out = tmp_path / "rows.jsonl"
+    before = signal.getsignal(signal.SIGINT)  # SIG_IGN in a background job without job control
     with pytest.raises(jb.BatchInterrupted) as exc:
         certify_many(paths[:6], results=out, progress=False)
     assert exc.value.signum == sig and exc.value.done == 2
     assert len(_lines(out)) == 2  # the interrupted packing has no row: a rerun redoes it
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # handlers restored
+    assert signal.getsignal(signal.SIGINT) is before  # handlers restored
 
 
 def test_a_torn_last_line_is_dropped_and_its_packing_redone(batch, tmp_path, capsys):

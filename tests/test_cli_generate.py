@@ -207,6 +207,9 @@ def test_cli_resume_refusal_exit_2_lists_differences(tmp_path, checkpoint, capsy
 
 
 def test_signal_handler_asks_to_stop_and_then_restores_default():
+    # restored to what it was: default_int_handler, or SIG_IGN in a job started in the
+    # background by a shell without job control (a CI run under nohup failed on that)
+    before = signal.getsignal(signal.SIGINT)
     with stop_on_signals() as should_stop:
         assert should_stop() is None
         os.kill(os.getpid(), signal.SIGTERM)
@@ -215,7 +218,7 @@ def test_signal_handler_asks_to_stop_and_then_restores_default():
         # a second signal would now end the process at once
         assert signal.getsignal(signal.SIGINT) is signal.SIG_DFL
         assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    assert signal.getsignal(signal.SIGINT) is before
 
 
 def _signal_self(sig):
