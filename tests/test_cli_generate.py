@@ -57,15 +57,19 @@ def generate(tmp_path, *args):
     (["20", "--max-time", "-1"], "--max-time -1.0"),
     (["20", "--resume"], "--resume needs --checkpoint"),
 ])
-def test_bad_arguments_exit_2_before_any_work(tmp_path, capsys, args, option):
+def test_bad_arguments_exit_2_before_any_work(tmp_path, capsys, monkeypatch, args, option):
+    import jamcert.md.generate as gen
+
+    def no_compression(*a, **k):  # (was a 2 s time limit: imports alone take 5 s under load)
+        raise AssertionError("generate_packing ran on bad arguments")
+
+    monkeypatch.setattr(gen, "generate_packing", no_compression)
     out = tmp_path / "p.json"
-    t0 = time.perf_counter()
     assert main(["generate", *args, "-o", str(out), "--quiet"]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and option in err
     assert "accepted" in err or "needs" in err or "densest" in err
     assert not out.exists()
-    assert time.perf_counter() - t0 < 2.0  # no compression ran
 
 
 @pytest.mark.parametrize("kind", ["missing", "not_a_directory", "extension"])
