@@ -258,3 +258,38 @@ def test_packing_generation_file_certifies_jammed_from_the_cli(tmp_path, capsys)
     # the certifier's default contact_tol (docs/snap.md)
     assert snap["zeta_after"] <= 1e-13
     _assert_touching(read_packing(snapped).packing, listed_tol=1e-9)
+
+
+@pytest.mark.parametrize("decay, climbs", [(1.0, True), (0.8, False)])
+def test_a_slow_climb_stops_the_chain_only_when_its_gains_do_not_decay(monkeypatch, decay,
+                                                                         climbs):
+    """The slow-climb rule (LP_SLOW_CLIMB_LPS) on a scripted chain: every LP predicts a
+    creep-sized gain (no move) and every polish fails.  Gains that stay put stop the chain
+    as a slow climb; gains that decay (×0.8 per LP) do not, and the chain runs out."""
+    from types import SimpleNamespace
+
+    import jamcert.snap.lp_chain as lc
+    from jamcert.errors import SnapError
+    from jamcert.snap.sqp import Restored, all_pairs
+
+    gains = iter(1e-7 * decay**k for k in range(1000))
+
+    def lp_step(current, dof, unit, grow, net, ell, penalised=True):
+        y = np.ones(len(net.i))
+        return (np.zeros(dof.n_dof), next(gains), y), SimpleNamespace(wall_time=0.0)
+
+    def polish(*a, **k):
+        raise SnapError("snap_to_contact: 11 damped Newton steps (scripted)")
+
+    monkeypatch.setattr(lc, "_lp_step", lp_step)
+    monkeypatch.setattr(lc, "_polish", polish)
+    monkeypatch.setattr(lc, "restore", lambda p, grow, net: Restored(p, 0.0, all_pairs(p)))
+    ref = scene("ellipse_among_four")
+    semi = ref.semiaxes.copy()
+    semi[~ref.frozen] *= 1 - 1e-3  # gaps far larger than the scripted growth
+    p = ref.replace(semiaxes=semi)
+    with pytest.raises(SnapError) as exc:
+        lc.lp_chain(p, list(ref.contacts), ~p.frozen, 1e-13, 10, float(semi.min()), 60)
+    assert ("climbs slowly" in str(exc.value)) is climbs
+    if not climbs:
+        assert "no jamming point after 60 LPs" in str(exc.value)
