@@ -383,8 +383,7 @@ def lp_chain(packing: Packing, proposed, grow, tol: float, max_iter: int, amin: 
         # small gains are contacts being exchanged (1000 MD spheres: ~10 per LP for 12
         # LPs of 1e-8 each, then the LP gains 1e-15), where every attempt met a singular
         # system (4 attempts, 16 s of a 38 s snap)
-        creep = (creep + 1 if penalised and (abs(dt) <= LP_CREEP_DT or abs(dt) <= LP_CREEP_SLOPE * ell)
-                 else 0)
+        creep = creep + 1 if penalised and abs(dt) <= max(LP_CREEP_DT, LP_CREEP_SLOPE * ell) else 0
         polish_failed = polish_failed if creep else 0
         done = small and (was_small or floor)
         # a creep's failed attempt must not hold back the attempt at the chain's end
