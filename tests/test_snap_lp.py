@@ -12,7 +12,7 @@ import pytest
 from naive import naive_canonical, naive_pair_zetas
 
 from jamcert import certify
-from jamcert.errors import InvalidPackingError, OverlapError
+from jamcert.errors import InvalidPackingError, NotNearJammingError, OverlapError
 from jamcert.geometry.contacts import backbone_contacts, near_contact_cluster
 from jamcert.io.packing_generation import diameter_scale, load_packing_generation
 from jamcert.scenes import scene
@@ -291,5 +291,37 @@ def test_a_slow_climb_stops_the_chain_only_when_its_gains_do_not_decay(monkeypat
     with pytest.raises(SnapError) as exc:
         lc.lp_chain(p, list(ref.contacts), ~p.frozen, 1e-13, 10, float(semi.min()), 60)
     assert ("climbs slowly" in str(exc.value)) is climbs
+    assert isinstance(exc.value, NotNearJammingError) is climbs
     if not climbs:
         assert "no jamming point after 60 LPs" in str(exc.value)
+
+
+def test_auto_tries_no_method_after_a_measured_climb(monkeypatch):
+    """``"auto"`` with a list on ellipses runs Newton, then the LP chain, then the SQP; a
+    climb measured by the LP chain ends it there (the SQP would climb too, for minutes at
+    N = 1000), while any other LP failure still hands over to the SQP."""
+    import jamcert.snap as snap
+    from jamcert.errors import SnapError
+
+    calls = []
+
+    def failing(name, exc):
+        def run(*a, **k):
+            calls.append(name)
+            raise exc
+        return run
+
+    p = scene("ellipse_among_four")
+    monkeypatch.setattr(snap, "newton_rounds", failing("newton", SnapError("stalls")))
+    monkeypatch.setattr(snap.snap_sqp, "sqp", failing("sqp", SnapError("no QP")))
+    monkeypatch.setattr(snap.snap_lp, "lp_chain",
+                        failing("lp", NotNearJammingError("the LP chain climbs slowly")))
+    with pytest.raises(NotNearJammingError) as exc:
+        snap_to_contact(p)
+    assert calls == ["newton", "lp"]
+    assert "Newton: stalls" in str(exc.value) and "SQP not tried" in str(exc.value)
+    calls.clear()
+    monkeypatch.setattr(snap.snap_lp, "lp_chain", failing("lp", SnapError("ℓ collapsed")))
+    with pytest.raises(SnapError, match="every method failed") as exc:
+        snap_to_contact(p)
+    assert calls == ["newton", "lp", "sqp"] and not isinstance(exc.value, NotNearJammingError)

@@ -25,7 +25,7 @@ __version__ = "0.1.0"
 #: Public name -> the module that defines it.
 _HOMES = {
     "InvalidPackingError": ".errors", "JamcertError": ".errors", "OverlapError": ".errors",
-    "SolverError": ".errors",
+    "NotNearJammingError": ".errors", "SolverError": ".errors",
     "ContactNetwork": ".geometry.contacts", "contact_network": ".geometry.contacts",
     "load_packing": ".io", "save_packing": ".io",
     "DOFModel": ".packing", "Packing": ".packing", "Shape": ".packing", "dof_model": ".packing",
@@ -53,7 +53,7 @@ def __dir__():
 
 if TYPE_CHECKING:  # what static checkers and IDEs see
     from .batch import certify_many  # noqa: F401
-    from .errors import InvalidPackingError, JamcertError, OverlapError, SolverError  # noqa: F401
+    from .errors import InvalidPackingError, JamcertError, NotNearJammingError, OverlapError, SolverError  # noqa: F401
     from .geometry.contacts import ContactNetwork, contact_network  # noqa: F401
     from .io import load_packing, save_packing  # noqa: F401
     from .packing import DOFModel, Packing, Shape, dof_model  # noqa: F401

@@ -37,6 +37,12 @@ class SnapError(JamcertError, RuntimeError):
     input error: ``certify --snap`` then certifies the packing as given and says why."""
 
 
+class NotNearJammingError(SnapError):
+    """The LP chain measured a climb: the packing densifies along a collective mode, so it
+    is not near a jamming point.  :func:`jamcert.snap_to_contact` (``"auto"``) then tries no
+    further method, because each would climb the same way (docs/snap.md)."""
+
+
 class EnclosureError(JamcertError, RuntimeError):
     """The rigorous derivative enclosure failed for some contact (the message names it)."""
 

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import InvalidPackingError, SnapError
+from ..errors import InvalidPackingError, NotNearJammingError, SnapError
 from ..geometry.contacts import contact_network, pair_key, pair_keys
 from ..packing import Packing, dof_model
 from ..rigidity.assembly import assemble
@@ -35,8 +35,8 @@ from . import lp_chain as snap_lp
 from . import sqp as snap_sqp
 from .newton import initial_stress, move_and_grow, newton_rounds, relative_residual, size_derivative
 
-__all__ = ["METHODS", "SnapError", "SnapResult", "initial_stress", "move_and_grow",
-           "size_derivative", "snap_to_contact"]
+__all__ = ["METHODS", "NotNearJammingError", "SnapError", "SnapResult", "initial_stress",
+           "move_and_grow", "size_derivative", "snap_to_contact"]
 
 #: Default Newton iterations per active-set round (``max_iter``).
 MAX_ITER = 25
@@ -260,6 +260,13 @@ def snap_to_contact(packing: Packing, *, contacts=None, forces=None, tol: float 
             if len(order) == 1:
                 raise
             errors.append(f"{ROUTE_NAMES[route]}: {exc}")
+            if isinstance(exc, NotNearJammingError):
+                # a measured climb: the later methods would climb the same way (the SQP at
+                # N = 1000 ellipses: 200 QPs, 639 s, then the same failure)
+                rest = [ROUTE_NAMES[r] for r in order[order.index(route) + 1:]]
+                skipped = f" ({', '.join(rest)} not tried: they would climb too)" if rest else ""
+                raise NotNearJammingError("snap_to_contact: " + "; ".join(errors) +
+                                          skipped) from exc
     raise SnapError("snap_to_contact: every method failed: " + "; ".join(errors))
 
 

@@ -38,7 +38,7 @@ from typing import NamedTuple
 import numpy as np
 import scipy.sparse as sp
 
-from ..errors import OverlapError, SnapError
+from ..errors import NotNearJammingError, OverlapError, SnapError
 from ..geometry.contacts import (
     ContactNetwork,
     backbone_contacts,
@@ -357,7 +357,7 @@ def lp_chain(packing: Packing, proposed, grow, tol: float, max_iter: int, amin: 
             climb = climb + 1 if ell >= SNAP_MAX_STEP and lmove >= 0.5 * ell else 0
             if climb >= LP_CLIMB_LPS:
                 gains = [h[1] for h in history[-climb:]]
-                raise SnapError(
+                raise NotNearJammingError(
                     f"snap_to_contact: the LP chain climbs steadily: {climb} LPs in a row moved "
                     f"the loaded particles by the largest step ({SNAP_MAX_STEP:g} smallest "
                     f"semiaxes) and grew them by {min(gains):.2g}–{max(gains):.2g} each in "
@@ -392,7 +392,7 @@ def lp_chain(packing: Packing, proposed, grow, tol: float, max_iter: int, amin: 
             gains = [h[1] for h in history[-creep:] if h[6]]
             third = max(len(gains) // 3, 1)
             if len(gains) >= 3 and np.mean(gains[-third:]) >= 0.5 * np.mean(gains[:third]):
-                raise SnapError(
+                raise NotNearJammingError(
                     f"snap_to_contact: the LP chain climbs slowly: {creep} LPs in a row gained "
                     f"{min(gains):.2g}–{max(gains):.2g} each in log-size at trust radius "
                     f"{ell:.2g} without slowing (total {log_scale:.3g} after {it + 1} LPs), "
