@@ -410,3 +410,16 @@ def test_volume_fraction():
     assert np.isclose(p.volume_fraction(), expect)
     with raises_naming("volume_fraction", "box"):
         p2().volume_fraction()
+
+
+def test_merged_shapes_names_the_tolerance_merges():
+    """Classes decided by shape_rtol (fewer DOF than exact equality) and no others."""
+    a = [[1.0, 1.0], [1.0, 1.0 + 1e-15], [1.0, 1.0 + 1e-6], [2.0, 2.0]]
+    p = Packing(dim=2, centers=[[5.0 * k, 0.0] for k in range(4)], semiaxes=a, orientations=np.zeros(4))
+    assert p.merged_shapes().tolist() == [1]
+    assert Packing(dim=2, centers=p.centers, semiaxes=a, orientations=np.zeros(4),
+                   shape_rtol=1e-5).merged_shapes().tolist() == [1, 2]
+    b = [[1.0, 1.0, 1.0], [1.0, 1.0, 1.0 + 1e-15], [1.0, 1.0 + 1e-15, 2.0], [1.0, 1.5, 2.0]]
+    q = Packing(dim=3, centers=[[5.0 * k, 0.0, 0.0] for k in range(4)], semiaxes=b,
+                orientations=np.tile([1.0, 0.0, 0.0, 0.0], (4, 1)))
+    assert q.merged_shapes().tolist() == [1, 2]

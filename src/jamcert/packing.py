@@ -36,6 +36,9 @@ class Shape(IntEnum):
 #: Degrees of freedom of a mobile particle of each shape class.
 SHAPE_DOF = {Shape.DISK: 2, Shape.ELLIPSE: 3, Shape.SPHERE: 3, Shape.SPHEROID: 5, Shape.ELLIPSOID: 6}
 
+#: The same, indexed by the class's integer value (for arrays of classes).
+_DOF_BY_CLASS = np.array([SHAPE_DOF[Shape(c)] for c in range(len(Shape))], dtype=np.int64)
+
 
 def _err(field_name, msg, index=None, value=None):
     where = f"{field_name}[{index}]" if index is not None else field_name
@@ -286,6 +289,21 @@ class Packing:
         """Every particle a disk or sphere (all its semiaxes equal)."""
         return bool(np.all(self.semiaxes == self.semiaxes[:, :1]))
 
+    def merged_shapes(self) -> np.ndarray:
+        """Particles whose shape class came from ``shape_rtol``, not from equal semiaxes.
+
+        Their class has fewer DOF than the stored semiaxes give (an ellipse with α − 1 =
+        1e-14 counted as a disk loses its rotation): a verdict resting on that model is
+        about the merged shape, not the stored one.
+
+        Returns
+        -------
+        (K,) int array
+            Indices, ascending.
+        """
+        exact = classify_shapes(self.dim, self.semiaxes, 0.0)
+        return np.flatnonzero(_DOF_BY_CLASS[self.shapes] < _DOF_BY_CLASS[exact])
+
     @property
     def bounding_radii(self) -> np.ndarray:
         """Largest semiaxis of each particle (radius of a bounding sphere)."""
@@ -482,8 +500,7 @@ def dof_model(packing: Packing, *, remove_global_translations: bool | None = Non
     n_rot = n_rotations(dim)
     n_local = dim + n_rot
     shapes = packing.shapes
-    table = np.array([SHAPE_DOF[Shape(c)] for c in range(len(Shape))], dtype=np.int64)
-    ndof = np.where(packing.frozen, 0, table[shapes])
+    ndof = np.where(packing.frozen, 0, _DOF_BY_CLASS[shapes])
     pinned = None
     if remove_global_translations is None:
         remove_global_translations = not packing.frozen.any()

@@ -120,6 +120,7 @@ def certify(
     # not depend on the user's unit; the certificate reports motions in the user's units,
     # and a proof is carried out on an exact (power-of-two) copy of the stored geometry
     unit = packing.length_unit()
+    merged = packing.merged_shapes()
     exact = exact_copy(packing, unit)
     packing = packing if unit == 1.0 else packing.rescaled(1.0 / unit)
     with clock("contacts"):
@@ -143,6 +144,7 @@ def certify(
         # a non-strict self-stress: its idle particles are rattlers, start again
         backbone = drop_idle(packing, backbone, analysis.idle)
     outcome = network_caveats(analysis.outcome, checks, contact_tol, trust_contacts)
+    outcome = shape_caveats(outcome, checks, packing, merged, analysis.backbone)
     return _certificate(replace(analysis, outcome=outcome), checks, clock.timings, unit)
 
 
@@ -241,6 +243,41 @@ def network_caveats(outcome: Outcome, checks, tol, trust_contacts) -> Outcome:
                    "--snap, or jamcert.snap_to_contact) or certify that network with contact_tol "
                    f"= {cluster['contact_tol']}")
     return replace(outcome, reason=reason)
+
+
+def shape_caveats(outcome: Outcome, checks, packing: Packing, merged, backbone: Backbone) -> Outcome:
+    """``outcome`` with the shape classes that ``shape_rtol`` merged taken into account.
+
+    A mobile particle whose semiaxes are equal only to ``shape_rtol`` (an ellipse with
+    α − 1 = 1e-14 counted as a disk) was analysed without the rotations its stored shape
+    has.  Those rotations are floppy modes whose curvature is ~(α − 1)·max|H| (Sec. V.B,
+    the sphere point), far below any float test, so ``jammed`` for the merged model says
+    nothing about the stored one — Fig. 5's flexible variant at α − 1 = 1e-14 came out
+    ``jammed``, order 1, rigorous.  It becomes ``inconclusive``; the particles go to
+    ``checks.merged_shapes`` (index, semiaxes, largest relative difference).  Other
+    verdicts stand: a checked motion of the merged model keeps the orientations fixed,
+    a motion of the stored particles as well.
+    """
+    mobile = [int(i) for i in merged if not packing.frozen[i] and not backbone.rattlers[i]]
+    if not mobile or outcome.verdict != "jammed":
+        return outcome
+    a = packing.semiaxes
+    rows = [{"particle": i, "semiaxes": a[i].tolist(),
+             "relative_difference": float(np.ptp(a[i]) / a[i].max())} for i in mobile]
+    checks["merged_shapes"] = rows
+    shown = ", ".join(str(r["particle"]) for r in rows[:5]) + (" ..." if len(rows) > 5 else "")
+    worst = max(r["relative_difference"] for r in rows)
+    reason = (f"the verdict holds for a model in which {len(rows)} mobile particle(s) ({shown}) whose "
+              f"semiaxes differ by up to {worst:.2g} (relative, within shape_rtol = "
+              f"{packing.shape_rtol:g}) are disks/spheres/spheroids: their remaining rotations are "
+              "floppy modes with a curvature ~ that difference, which no float test resolves; make "
+              "the semiaxes equal to certify that model (checks.merged_shapes) "
+              f"[{outcome.verdict}, order {outcome.order}: {outcome.reason}]")
+    proof = outcome.rigorous
+    if proof:
+        proof = {**proof, "merged_shapes": True,
+                 "message": f"{proof.get('message', '')}; for the merged shape model only".lstrip("; ")}
+    return replace(outcome, verdict="inconclusive", evidence="numerical", reason=reason, rigorous=proof)
 
 
 @dataclass(frozen=True, eq=False)
