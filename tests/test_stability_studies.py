@@ -76,3 +76,77 @@ def test_exactly_equal_semiaxes_are_no_merge():
     c = _certify(scenes.disk_among_three())
     assert (c.verdict, c.order) == ("jammed", 1)
     assert "merged_shapes" not in c.checks
+
+
+# ------------------------------------------------------------------ the stiffness k
+# Fig. 5 at α − 1 = 1e-6 (margin λ_min(H_k) → 3.59e-6 for large k, k_ref = 0.33):
+# measured (docs/stability.md), H_k is indefinite up to k ≈ 3 k_ref and positive definite
+# from 30 k_ref on; Rump's test proves up to k = 1e8 (3e8 k_ref) and fails from 1e9
+# (its shift c ≈ 1e-5 exceeds the margin); certify's k is PAPER_K·k_ref = 3.3e5.
+SMALL_MARGIN = 1e-6
+
+
+def _jammed_system(p):
+    c = _certify(p)
+    assert (c.verdict, c.order) == ("jammed", 2)
+    return c, c.details["system"], np.asarray(c.self_stress, dtype=float)
+
+
+def _dense_lmin(system, f, k):
+    Hk = k * system.gram().toarray() - system.stress_matrix(f).toarray()
+    return float(np.linalg.eigvalsh(Hk)[0])
+
+
+@pytest.mark.parametrize("build", [lambda: scenes.fig5(alpha=1.0 + SMALL_MARGIN),
+                                   lambda: scenes.rectangular_lattice(4, 4)])
+def test_chosen_k_proves_within_the_window(build):
+    p = build()
+    c = _certify(p, rigorous=True)
+    assert (c.verdict, c.evidence) == ("jammed", "rigorous"), c.reason
+    _, system, _ = _jammed_system(p)
+    k = c.rigorous["k"]
+    lmin = _dense_lmin(system, np.asarray(c.self_stress), k)
+    # a lower bound, and a tight one: the chosen k is not at the edge of the window
+    assert 0.9 * lmin < c.rigorous["lower_bound"] <= lmin * (1 + 1e-6)
+
+
+def test_k_far_too_small_does_not_prove_and_says_why():
+    from jamcert.verify import prove_jammed, reference_stiffness
+
+    p = scenes.fig5(alpha=1.0 + SMALL_MARGIN)
+    _, system, f = _jammed_system(p)
+    k = 0.1 * reference_stiffness(system.A, H=system.stress_matrix(f))
+    assert _dense_lmin(system, f, k) < -0.1  # H_k indefinite: the reason it cannot prove
+    r = prove_jammed(system, f, k=k)
+    assert not r["proved"] and "Cholesky" in r["message"]
+    c = _certify(p, rigorous=True, k=k)
+    # the verdict stays the float test's; the reason says the proof failed
+    assert (c.verdict, c.evidence) == ("jammed", "numerical")
+    assert "rigorous proof failed" in c.reason
+
+
+def test_k_far_too_large_gives_no_false_verdict():
+    p = scenes.fig5(alpha=1.0 + SMALL_MARGIN)
+    _, system, f = _jammed_system(p)
+    lmin = _dense_lmin(system, f, 1e6)
+    c = _certify(p, rigorous=True, k=1e13)  # 4 decades past the measured break
+    assert c.verdict == "jammed"
+    if c.evidence == "rigorous":
+        assert c.rigorous["lower_bound"] <= lmin * (1 + 1e-3)
+    else:
+        assert "rigorous proof failed" in c.reason
+
+
+@pytest.mark.parametrize("method", ["rump", "interval_cholesky"])
+def test_no_k_proves_the_flexible_variant(method):
+    """Second-order flexible with a unique stress: H_k is indefinite for every k (its floppy
+    direction has curvature +H_V), and no k of 1e0 … 1e12 may give a proof."""
+    from jamcert.verify import prove_jammed
+
+    c = _certify(scenes.fig5_flexible())
+    assert c.verdict == "not_jammed"
+    system, f = c.details["system"], np.asarray(c.self_stress, dtype=float)
+    for e in range(0, 13, 2):
+        k = 10.0**e
+        assert _dense_lmin(system, f, k) < 0
+        assert not prove_jammed(system, f, k=k, method=method)["proved"]
