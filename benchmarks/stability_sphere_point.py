@@ -302,14 +302,13 @@ def main(argv=None):
         rs = [r for r in rows if r["scene"] == name and r.get("verdict") == TRUTH[name]
               and r.get("max_eig_HV") is not None]
         if len(rs) >= 3:
-            lo = [r for r in rs if r["eps"] <= 1e-2] or rs
-            fits.append({"scene": name, "power_all": fit_power([r["eps"] for r in rs],
-                                                               [r["max_eig_HV"] for r in rs]),
-                         "power_eps<=1e-2": fit_power([r["eps"] for r in lo], [r["max_eig_HV"] for r in lo])
-                         if len(lo) >= 2 else None,
-                         "range": f"{min(r['eps'] for r in rs):.0e} … {max(r['eps'] for r in rs):.0e}"})
-    print(markdown_table(fits, ["scene", "power_all", "power_eps<=1e-2", "range"], {"power_all": ".3f",
-                                                                                   "power_eps<=1e-2": ".3f"}))
+            fit = {"scene": name, "range": f"{min(r['eps'] for r in rs):.0e} … {max(r['eps'] for r in rs):.0e}"}
+            for key, cut in (("power_all", 1.0), ("power_eps<=1e-2", 1e-2), ("power_eps<=1e-4", 1e-4)):
+                lo = [r for r in rs if r["eps"] <= cut]
+                fit[key] = fit_power([r["eps"] for r in lo], [r["max_eig_HV"] for r in lo]) if len(lo) >= 2 else None
+            fits.append(fit)
+    print(markdown_table(fits, ["scene", "power_all", "power_eps<=1e-2", "power_eps<=1e-4", "range"],
+                         {"power_all": ".3f", "power_eps<=1e-2": ".3f", "power_eps<=1e-4": ".3f"}))
     print()
     print(markdown_table([breaks(rows, n) for n in TRUTH if any(r["scene"] == n for r in rows)],
                          ["scene", "float_decides_down_to", "first_undecided", "proof_in_certify_down_to",

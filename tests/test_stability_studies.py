@@ -150,3 +150,25 @@ def test_no_k_proves_the_flexible_variant(method):
         k = 10.0**e
         assert _dense_lmin(system, f, k) < 0
         assert not prove_jammed(system, f, k=k, method=method)["proved"]
+
+
+def test_ldl_inertia_counts_the_negative_eigenvalues_that_shift_invert_misses():
+    """At too small a k, shift-invert near −HK_SHIFT_RTOL·max|H| returns the eigenvalue
+    nearest the shift (measured on the 100-ellipse MD packing at k = 1e2: +0.0203 while
+    λ_min = −0.0285), so the sparse route's H_k test rests on the LDLᵀ inertia: it must
+    count exactly the negative eigenvalues of the dense reference, at every k."""
+    from jamcert.rigidity.spectral import ldl_inertia
+    from jamcert.verify import reference_stiffness
+
+    _, system, f = _jammed_system(scenes.rectangular_lattice(4, 4))
+    H = system.stress_matrix(f)
+    k_ref = reference_stiffness(system.A, H=H)
+    counts = []
+    for g in (0.1, 1.0, 10.0, 1e3, 1e6):
+        Hk = (g * k_ref * system.gram() - H).tocsc()
+        w = np.linalg.eigvalsh(Hk.toarray())
+        # no eigenvalue near 0 (the count must not hinge on rounding)
+        assert np.min(np.abs(w)) > 1e-8 * np.max(np.abs(w))
+        counts.append(int(np.sum(w < 0)))
+        assert ldl_inertia(Hk, 0.0) == counts[-1]
+    assert counts[0] > 0 and counts[-1] == 0  # both sides of the window
