@@ -292,8 +292,8 @@ def main(argv=None):
                              "reason": str(exc)[:110], "snap_s": time.process_time() - t})
                 continue
             rows.append(row_for("md_ellipses", e, p, time.process_time() - t))
-    cols = ["scene", "eps", "verdict", "order", "evidence", "evidence_rig", "n_contacts", "max_eig_HV", "zero_tol",
-            "lower_bound", "lower_bound_direct", "t_default", "t_rigorous", "snap_s", "reason"]
+    cols = ["scene", "eps", "verdict", "order", "evidence", "evidence_rig", "n_contacts", "max_eig_HV",
+            "zero_tol", "lower_bound", "lower_bound_direct", "t_default", "t_rigorous", "snap_s", "reason"]
     print(markdown_table(rows, cols, {"eps": ".1e", "t_default": ".3f", "t_rigorous": ".3f",
                                       "snap_s": ".2f"}))
     print()
@@ -302,10 +302,12 @@ def main(argv=None):
         rs = [r for r in rows if r["scene"] == name and r.get("verdict") == TRUTH[name]
               and r.get("max_eig_HV") is not None]
         if len(rs) >= 3:
-            fit = {"scene": name, "range": f"{min(r['eps'] for r in rs):.0e} … {max(r['eps'] for r in rs):.0e}"}
+            eps_d = [r["eps"] for r in rs]
+            fit = {"scene": name, "range": f"{min(eps_d):.0e} … {max(eps_d):.0e}"}
             for key, cut in (("power_all", 1.0), ("power_eps<=1e-2", 1e-2), ("power_eps<=1e-4", 1e-4)):
                 lo = [r for r in rs if r["eps"] <= cut]
-                fit[key] = fit_power([r["eps"] for r in lo], [r["max_eig_HV"] for r in lo]) if len(lo) >= 2 else None
+                ok = len(lo) >= 2
+                fit[key] = fit_power([r["eps"] for r in lo], [r["max_eig_HV"] for r in lo]) if ok else None
             fits.append(fit)
     print(markdown_table(fits, ["scene", "power_all", "power_eps<=1e-2", "power_eps<=1e-4", "range"],
                          {"power_all": ".3f", "power_eps<=1e-2": ".3f", "power_eps<=1e-4": ".3f"}))

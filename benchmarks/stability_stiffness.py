@@ -85,8 +85,9 @@ def arpack(Hk, shift):
     n = Hk.shape[0]
     try:
         op = ldl_inverse_operator(Hk, shift)
-        w = spla.eigsh(Hk, k=1, sigma=shift, which="LM", OPinv=op, v0=np.random.default_rng(0).standard_normal(n),
-                       maxiter=20 * n, return_eigenvectors=False)
+        v0 = np.random.default_rng(0).standard_normal(n)
+        w = spla.eigsh(Hk, k=1, sigma=shift, which="LM", OPinv=op, v0=v0, maxiter=20 * n,
+                       return_eigenvectors=False)
         return float(w[0]), "converged", time.process_time() - t
     except spla.ArpackNoConvergence:
         return None, "no convergence", time.process_time() - t
@@ -186,7 +187,7 @@ def study(name, p):
         ichol, ichol_msg, ichol_t = prove_at(system, f, k, radii, "interval_cholesky")
         best = ref if ref is not None else dense
 
-        def err(x):
+        def err(x, best=best):
             return None if x is None or best == 0 else abs(x - best) / abs(best)
 
         rows.append({"scene": name, "k": k, "k/k_ref": k / k_ref, "lmin_dense": dense, "lmin_ref": ref,
@@ -235,7 +236,7 @@ def chart(results, path):
         ax, ax2 = axes[0][col], axes[1][col]
         k = np.array([r["k"] for r in rows])
 
-        def series(key):
+        def series(key, rows=rows):
             return np.array([np.nan if r[key] is None else r[key] for r in rows], float)
 
         dense = series("lmin_dense")
@@ -248,11 +249,13 @@ def chart(results, path):
         ax.loglog(k, series("ichol_lb"), "+--", color="C2", ms=9, label="interval Cholesky certified")
         best = np.where(np.isfinite(series("lmin_ref")), series("lmin_ref"), dense)
         pos = best > 0
-        for key, mk, c, lab in (("rel_err_dense", "o-", "C0", "dense"), ("rel_err_arpack", "s-", "C1", "ARPACK s-i"),
+        for key, mk, c, lab in (("rel_err_dense", "o-", "C0", "dense"),
+                                ("rel_err_arpack", "s-", "C1", "ARPACK s-i"),
                                 ("rel_err_arpack_sa", "v-", "C5", "ARPACK no shift"),
                                 ("rel_err_lobpcg", "^-", "C4", "LOBPCG")):
             ax2.loglog(k, np.maximum(series(key), 1e-17), mk, mfc="none", color=c, label=lab)
-        for key, mk, c, lab in (("rump_lb", "x--", "C3", "1 − Rump/λ"), ("ichol_lb", "+--", "C2", "1 − interval Chol./λ")):
+        for key, mk, c, lab in (("rump_lb", "x--", "C3", "1 − Rump/λ"),
+                                ("ichol_lb", "+--", "C2", "1 − interval Chol./λ")):
             loss = np.where(pos, 1.0 - series(key) / np.where(pos, best, 1.0), np.nan)
             ax2.loglog(k, np.maximum(loss, 1e-17), mk, color=c, label=lab)
         for a in (ax, ax2):
@@ -286,23 +289,21 @@ def main(argv=None):
         print(f"MD ellipses: N = {p.n}, generated and snapped in {time.process_time() - t:.1f} CPU s")
         cases.append(("md_ellipses_100", p))
     results = [study(n, p) for n, p in cases]
-    print(markdown_table([i for i, _ in results],
-                         ["scene", "verdict", "order", "evidence", "N_f", "M", "n_floppy", "max_eig_HV", "k_ref",
-                          "k_certify", "lb_certify", "k_choose_k", "lb_choose_k", "t_certify", "t_choose_k"],
-                         {"t_certify": ".3f", "t_choose_k": ".3f"}))
+    info_cols = ["scene", "verdict", "order", "evidence", "N_f", "M", "n_floppy", "max_eig_HV", "k_ref",
+                 "k_certify", "lb_certify", "k_choose_k", "lb_choose_k", "t_certify", "t_choose_k"]
+    print(markdown_table([i for i, _ in results], info_cols, {"t_certify": ".3f", "t_choose_k": ".3f"}))
     print()
     cols = ["scene", "k", "k/k_ref", "lmin_dense", "lmin_ref", "rel_err_dense", "arpack", "arpack_status",
-            "rel_err_arpack", "arpack_sa_status", "rel_err_arpack_sa", "lobpcg", "lobpcg_status", "rel_err_lobpcg", "ldl_neg", "rump_lb", "ichol_lb",
-            "rump_t", "ichol_t", "rump_msg", "ichol_msg"]
-    print(markdown_table([r for _, rows in results for r in rows], cols,
-                         {"k": ".0e", "rel_err_dense": ".1e", "rel_err_arpack": ".1e", "rel_err_arpack_sa": ".1e", "rel_err_lobpcg": ".1e",
-                          "rump_t": ".3f", "ichol_t": ".3f", "lmin_dense": ".6g", "lmin_ref": ".6g"}))
+            "rel_err_arpack", "arpack_sa_status", "rel_err_arpack_sa", "lobpcg", "lobpcg_status",
+            "rel_err_lobpcg", "ldl_neg", "rump_lb", "ichol_lb", "rump_t", "ichol_t", "rump_msg", "ichol_msg"]
+    fmt = {c: ".1e" for c in cols if c.startswith("rel_err")}
+    fmt.update({"k": ".0e", "rump_t": ".3f", "ichol_t": ".3f", "lmin_dense": ".6g", "lmin_ref": ".6g"})
+    print(markdown_table([r for _, rows in results for r in rows], cols, fmt))
     print()
-    print(markdown_table([windows(i, rows) for i, rows in results],
-                         ["scene", "H_k ≻ 0 (dense)", "dense 6 digits", "ARPACK 6 digits", "ARPACK (no shift) 6 digits",
-                          "LOBPCG 6 digits",
-                          "Rump proves", "interval Cholesky proves", "Rump within 10% of λ_min", "k_certify",
-                          "k_choose_k"]))
+    win_cols = ["scene", "H_k ≻ 0 (dense)", "dense 6 digits", "ARPACK 6 digits", "ARPACK (no shift) 6 digits",
+                "LOBPCG 6 digits", "Rump proves", "interval Cholesky proves", "Rump within 10% of λ_min",
+                "k_certify", "k_choose_k"]
+    print(markdown_table([windows(i, rows) for i, rows in results], win_cols))
     chart(results, Path(args.out))
     print(f"\nchart: {args.out}")
     return results
