@@ -61,12 +61,13 @@ def test_sphere_point_past_the_break_is_never_wrong(name, eps, truth):
         assert c.reason
 
 
-@pytest.mark.parametrize("eps", [1e-14, 1e-15])
-def test_shape_rtol_merge_gives_no_false_jammed(eps):
+@pytest.mark.parametrize("eps, scale", [(1e-14, 1.0), (1e-15, 1.0), (1e-14, 0.7)])
+def test_shape_rtol_merge_gives_no_false_jammed(eps, scale):
     """α − 1 within SHAPE_RTOL: the ellipse was analysed as a disk (no rotation), and the
     flexible variant, which the rotation about I unjams, came out ``jammed``, order 1,
-    rigorous.  It must be ``inconclusive`` with the merged particle named."""
-    c = _certify(scenes.fig5_flexible(alpha=1.0 + eps), rigorous=True)
+    rigorous.  It must be ``inconclusive`` with the merged particle named (also when
+    certify rescales the packing to its length unit, here 0.7)."""
+    c = _certify(scenes.fig5_flexible(alpha=1.0 + eps).rescaled(scale), rigorous=True)
     assert c.verdict == "inconclusive", c.reason
     assert [r["particle"] for r in c.checks["merged_shapes"]] == [0]
     assert "shape_rtol" in c.reason
@@ -172,3 +173,15 @@ def test_ldl_inertia_counts_the_negative_eigenvalues_that_shift_invert_misses():
         counts.append(int(np.sum(w < 0)))
         assert ldl_inertia(Hk, 0.0) == counts[-1]
     assert counts[0] > 0 and counts[-1] == 0  # both sides of the window
+
+
+@pytest.mark.parametrize("semiaxes, dof", [((1.0 + 1e-15, 1.0, 1.0), 3),  # a sphere: no rotation
+                                           ((2.0, 1.5, 1.5 * (1 + 1e-15)), 5)])  # a spheroid: 2 of 3
+def test_shape_rtol_merge_in_3d(semiaxes, dof):
+    """The same in 3D: the ellipsoid among six counted as a sphere or a spheroid."""
+    c = _certify(scenes.ellipsoid_among_six(semiaxes=semiaxes), rigorous=True)
+    assert c.n_dof == dof
+    assert c.verdict == "inconclusive", c.reason
+    (row,) = c.checks["merged_shapes"]
+    assert row["particle"] == 0 and 0 < row["relative_difference"] < 1e-14
+    assert c.rigorous.get("merged_shapes") is True

@@ -120,7 +120,8 @@ def certify(
     # not depend on the user's unit; the certificate reports motions in the user's units,
     # and a proof is carried out on an exact (power-of-two) copy of the stored geometry
     unit = packing.length_unit()
-    merged = packing.merged_shapes()
+    # the stored semiaxes: a rescaling could round a merged pair to equality
+    merged = {int(i): packing.semiaxes[i] for i in packing.merged_shapes()}
     exact = exact_copy(packing, unit)
     packing = packing if unit == 1.0 else packing.rescaled(1.0 / unit)
     with clock("contacts"):
@@ -245,7 +246,7 @@ def network_caveats(outcome: Outcome, checks, tol, trust_contacts) -> Outcome:
     return replace(outcome, reason=reason)
 
 
-def shape_caveats(outcome: Outcome, checks, packing: Packing, merged, backbone: Backbone) -> Outcome:
+def shape_caveats(outcome: Outcome, checks, packing: Packing, merged: dict, backbone: Backbone) -> Outcome:
     """``outcome`` with the shape classes that ``shape_rtol`` merged taken into account.
 
     A mobile particle whose semiaxes are equal only to ``shape_rtol`` (an ellipse with
@@ -254,16 +255,23 @@ def shape_caveats(outcome: Outcome, checks, packing: Packing, merged, backbone: 
     the sphere point), far below any float test, so ``jammed`` for the merged model says
     nothing about the stored one — Fig. 5's flexible variant at α − 1 = 1e-14 came out
     ``jammed``, order 1, rigorous.  It becomes ``inconclusive``; the particles go to
-    ``checks.merged_shapes`` (index, semiaxes, largest relative difference).  Other
+    ``checks.merged_shapes`` (index, stored semiaxes — ``merged`` maps index to them —,
+    largest relative difference).  Other
     verdicts stand: a checked motion of the merged model keeps the orientations fixed,
     a motion of the stored particles as well.
     """
     mobile = [int(i) for i in merged if not packing.frozen[i] and not backbone.rattlers[i]]
     if not mobile or outcome.verdict != "jammed":
         return outcome
-    a = packing.semiaxes
-    rows = [{"particle": i, "semiaxes": a[i].tolist(),
-             "relative_difference": float(np.ptp(a[i]) / a[i].max())} for i in mobile]
+    def merged_gap(x):
+        # the largest relative difference between neighbouring semiaxes that the class merged
+        x = np.sort(x)
+        d = np.diff(x)
+        merged = (d > 0) & (d <= packing.shape_rtol * x[1:])  # classify_shapes' own test
+        return float((d / x[1:])[merged].max())
+
+    rows = [{"particle": i, "semiaxes": merged[i].tolist(), "relative_difference": merged_gap(merged[i])}
+            for i in mobile]
     checks["merged_shapes"] = rows
     shown = ", ".join(str(r["particle"]) for r in rows[:5]) + (" ..." if len(rows) > 5 else "")
     worst = max(r["relative_difference"] for r in rows)
