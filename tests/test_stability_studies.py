@@ -71,6 +71,7 @@ def test_shape_rtol_merge_gives_no_false_jammed(eps, scale):
     assert c.verdict == "inconclusive", c.reason
     assert [r["particle"] for r in c.checks["merged_shapes"]] == [0]
     assert "shape_rtol" in c.reason
+    assert "merged shape model only" in c.summary()  # the proof line says whose proof it is
 
 
 def test_exactly_equal_semiaxes_are_no_merge():

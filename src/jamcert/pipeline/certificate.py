@@ -208,7 +208,8 @@ class Certificate:
             r = self.rigorous
             if r.get("proved"):
                 lines.append(f"proof:     {r.get('method')} with k = {r.get('k'):.3g}: "
-                             f"lambda_min(H_k) >= {format_bound(r.get('lower_bound'), 'lower')}")
+                             f"lambda_min(H_k) >= {format_bound(r.get('lower_bound'), 'lower')}"
+                             + (" (for the merged shape model only)" if r.get("merged_shapes") else ""))
             else:
                 lines.append(f"proof:     {r.get('message', 'not attempted')}")
         if self.self_stress is not None and len(self.self_stress):

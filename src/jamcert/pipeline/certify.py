@@ -275,7 +275,7 @@ def shape_caveats(outcome: Outcome, checks, packing: Packing, merged: dict, back
     checks["merged_shapes"] = rows
     shown = ", ".join(str(r["particle"]) for r in rows[:5]) + (" ..." if len(rows) > 5 else "")
     worst = max(r["relative_difference"] for r in rows)
-    reason = (f"the verdict holds for a model in which {len(rows)} mobile particle(s) ({shown}) whose "
+    reason = (f"'jammed' holds only for a model in which {len(rows)} mobile particle(s) ({shown}) whose "
               f"semiaxes differ by up to {worst:.2g} (relative, within shape_rtol = "
               f"{packing.shape_rtol:g}) are disks/spheres/spheroids: their remaining rotations are "
               "floppy modes with a curvature ~ that difference, which no float test resolves; make "
