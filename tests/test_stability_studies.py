@@ -10,6 +10,7 @@ jammed) and a dense eigenvalue computation of H_k.
 
 from __future__ import annotations
 
+import functools
 import warnings
 
 import numpy as np
@@ -17,6 +18,7 @@ import pytest
 
 from jamcert import certify, scenes
 from jamcert.errors import InaccurateSolveWarning
+from jamcert.geometry import contact_network
 
 
 def _certify(p, **kw):
@@ -186,3 +188,65 @@ def test_shape_rtol_merge_in_3d(semiaxes, dof):
     (row,) = c.checks["merged_shapes"]
     assert row["particle"] == 0 and 0 < row["relative_difference"] < 1e-14
     assert c.rigorous.get("merged_shapes") is True
+
+
+# ------------------------------------------------------------------ distance to jamming
+# Measured (docs/stability.md, "Distance to jamming"; 60 binary disks/ellipses α = 1.5,
+# seed 1): the median ζ of the jamming point's contacts in the MD packing is ≈ 2/p up to
+# p ≈ 1e8 (where the generator's pressure saturates); certify on the MD list is right
+# (disks: jammed) at p = 1e4, 1e5 and inconclusive from 1e6 (the list misses 5-10
+# contacts of the jamming point); the default contact rule (|ζ| ≤ 1e-9) misses almost
+# every contact at every p; the snap works from p = 1e4 (ellipses) and refuses at 1e3.
+class TestDistanceToJamming:
+    @staticmethod
+    @functools.cache
+    def md(ratio, pressure):
+        from jamcert.md import generate_packing
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            return generate_packing(60, 2, ratio=ratio, target_pressure=pressure, rng=1,
+                                    mixture="binary")
+
+    @staticmethod
+    @functools.cache
+    def snapped(ratio, pressure):
+        from jamcert import snap_to_contact
+
+        return snap_to_contact(TestDistanceToJamming.md(ratio, pressure)[0]).packing
+
+    @pytest.mark.parametrize("ratio, pressure, order", [(1.0, 1e4, 1), (1.0, 1e7, 1), (1.5, 1e4, 2)])
+    def test_snapped_packing_is_jammed_and_its_gaps_scale_like_one_over_p(self, ratio, pressure, order):
+        p, _, _, stats = self.md(ratio, pressure)
+        ref = self.snapped(ratio, pressure)
+        c = _certify(ref)
+        assert (c.verdict, c.order) == ("jammed", order), c.reason
+        # free volume: the gaps of the jamming point's contacts are ~d/p (measured 1.6 … 2.5)
+        z = contact_network(p.replace(contacts=ref.contacts), n_near=0, check_overlaps=False).zeta
+        assert 0.5 < np.median(z) * stats["pressure_final"] < 5
+
+    def test_md_list_is_right_a_decade_before_its_break(self):
+        p = self.md(1.0, 1e4)[0]
+        c = _certify(p)
+        assert (c.verdict, c.order) == ("jammed", 1), c.reason
+
+    @pytest.mark.parametrize("ratio, pressure", [(1.0, 1e7), (1.5, 1e7)])
+    def test_md_list_past_its_break_is_inconclusive(self, ratio, pressure):
+        c = _certify(self.md(ratio, pressure)[0])
+        assert c.verdict == "inconclusive", c.reason
+
+    @pytest.mark.parametrize("ratio, pressure", [(1.0, 1e4), (1.0, 1e7), (1.5, 1e7)])
+    def test_default_contact_rule_is_never_jammed_off_the_jamming_point(self, ratio, pressure):
+        # without the list, |ζ| ≤ 1e-9 finds (almost) no contact: rattlers moved by a checked
+        # motion (true of the packing as given: its gaps are open) with the snap hint
+        c = _certify(self.md(ratio, pressure)[0].replace(contacts=None))
+        assert c.verdict in ("not_jammed", "inconclusive"), c.reason
+        if c.verdict == "not_jammed":
+            assert c.evidence == "witness" and "not at a jamming point" in c.reason
+
+    def test_snap_refuses_a_decade_below_where_it_works(self):
+        from jamcert import snap_to_contact
+        from jamcert.errors import NotNearJammingError
+
+        with pytest.raises(NotNearJammingError):
+            snap_to_contact(self.md(1.5, 1e3)[0])
