@@ -41,6 +41,7 @@ from jamcert import certify
 from jamcert.errors import JamcertError
 from jamcert.geometry import contact_network
 from jamcert.io import atomic_write, json_ready, load_packing, save_packing
+from stability_sphere_point import markdown_table  # noqa: E402  (this folder is on sys.path)
 
 IMG = Path(__file__).resolve().parent.parent / "docs" / "img"
 CACHE = Path(os.environ.get("JAMCERT_BENCH_CACHE", Path.home() / ".cache" / "jamcert-bench")) / "stability"
@@ -48,22 +49,6 @@ CACHE = Path(os.environ.get("JAMCERT_BENCH_CACHE", Path.home() / ".cache" / "jam
 #: the packings: N, ratio (α); one third of the particles 1.4× larger (mixture="binary")
 KINDS = {"disks": (60, 1.0), "ellipses": (60, 1.5)}
 SEED = 1
-
-
-def markdown_table(rows, cols, fmt=None):
-    """Rows (dicts) as a markdown table over ``cols``; ``fmt`` maps a column to a format."""
-    fmt = fmt or {}
-
-    def cell(v, c):
-        if v is None:
-            return "—"
-        if isinstance(v, float):
-            return format(v, fmt.get(c, ".3g"))
-        return str(v)
-
-    out = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
-    out += ["| " + " | ".join(cell(r.get(c), c) for c in cols) + " |" for r in rows]
-    return "\n".join(out)
 
 
 def cached_packing(kind, pressure):

@@ -19,6 +19,7 @@ import pytest
 from jamcert import certify, scenes
 from jamcert.errors import InaccurateSolveWarning
 from jamcert.geometry import contact_network
+from jamcert.packing import Packing
 
 
 def _certify(p, **kw):
@@ -250,3 +251,67 @@ class TestDistanceToJamming:
 
         with pytest.raises(NotNearJammingError):
             snap_to_contact(self.md(1.5, 1e3)[0])
+
+
+# ------------------------------------------------------------------ conditioning
+# Measured (docs/stability.md, "Conditioning"): no break up to aspect ratio 10 or size
+# ratio 10 (cond(A) ≤ 17 in the scenes, margins grow with α); near-concurrent normals
+# (scenes.fig5_near_concurrent, truth not_jammed for every δ > 0) are decided by a
+# checked motion down to δ = 1e-4; below, σ_min ≈ 0.09 δ σ_max is counted as zero (by
+# the auto rank rule's gap for δ ≳ 1e-8, by the fixed floor RANK_RTOL below) and the
+# ellipse is analysed as Fig. 5.
+class TestConditioning:
+    @pytest.mark.parametrize("name", ["fig5", "ellipse_among_four"])
+    @pytest.mark.parametrize("alpha", [1.5, 10.0])
+    def test_aspect_ratio_up_to_ten_is_proved(self, name, alpha):
+        c = _certify(scenes.scene(name, alpha=alpha), rigorous=True)
+        assert (c.verdict, c.order, c.evidence) == ("jammed", 2, "rigorous"), c.reason
+
+    def test_lattice_of_aspect_ratio_ten_is_proved(self):
+        c = _certify(scenes.rectangular_lattice(4, 4, alpha=10.0), rigorous=True)
+        assert (c.verdict, c.order, c.evidence) == ("jammed", 2, "rigorous"), c.reason
+
+    @pytest.mark.parametrize("ratio", [1.4, 10.0])
+    def test_small_disk_among_three_large_ones_is_proved(self, ratio):
+        R = ratio
+        ang = np.deg2rad([90.0, 210.0, 330.0])
+        centers = np.vstack([[0.0, 0.0], (1.0 + R) * np.column_stack([np.cos(ang), np.sin(ang)])])
+        p = Packing(dim=2, centers=centers, semiaxes=np.vstack([[1.0, 1.0]] + [[R, R]] * 3),
+                    orientations=np.zeros(4), frozen=np.array([False, True, True, True]),
+                    contacts=[(0, 1), (0, 2), (0, 3)])
+        c = _certify(p, rigorous=True)
+        assert (c.verdict, c.order, c.evidence) == ("jammed", 1, "rigorous"), c.reason
+
+    @pytest.mark.parametrize("delta", [1e-2, 1e-3])
+    def test_near_concurrent_normals_unjam_by_a_checked_motion(self, delta):
+        # δ = 1e-3 was `jammed`, order 2, evidence rigorous before the fix: the auto rank
+        # rule counted σ = 9e-5 σ_max as zero and the proof ran on an approximate stress
+        p = scenes.fig5_near_concurrent(2.0, delta)
+        for kw in ({}, {"rigorous": True}):
+            c = _certify(p, **kw)
+            assert (c.verdict, c.order, c.evidence) == ("not_jammed", 1, "witness"), c.reason
+        # the independent reference: A is 3 × 3 and nonsingular, σ_min ∝ δ
+        A = c.details["system"].A
+        s = np.linalg.svd(A.toarray() if hasattr(A, "toarray") else np.asarray(A), compute_uv=False)
+        assert 0.02 * delta < s[-1] / s[0] < 0.5 * delta
+
+    def test_approximate_stress_is_never_rigorous(self):
+        c = _certify(scenes.fig5_near_concurrent(2.0, 1e-6), rigorous=True)
+        assert c.evidence != "rigorous", c.reason
+        rec = c.checks["approximate_stress"]
+        assert rec["zero_rtol"] > 1e-8 and rec["fixed_floor_verdict"] == "inconclusive"
+
+    @pytest.mark.xfail(strict=True, reason="open: between delta ~1e-7 and 1e-5 the auto rank "
+                       "rule's approximate stress gives `jammed` (numerical) though no self-stress "
+                       "exists and no checked motion does either; docs/stability.md, Conditioning")
+    def test_near_concurrent_normals_in_the_gap_band_are_not_jammed(self):
+        c = _certify(scenes.fig5_near_concurrent(2.0, 1e-6))
+        assert c.verdict in ("not_jammed", "inconclusive"), c.reason
+
+    def test_below_the_rank_floor_it_is_fig5(self):
+        # σ_min ≈ 9e-13 σ_max < RANK_RTOL: the certifier's resolution ends; the stored Fig. 5
+        # itself is non-concurrent by ~1e-16, so it is the same verdict by the same rule
+        c = _certify(scenes.fig5_near_concurrent(2.0, 1e-11), rigorous=True)
+        ref = _certify(scenes.fig5(2.0), rigorous=True)
+        assert (c.verdict, c.order, c.evidence) == (ref.verdict, ref.order, ref.evidence)
+        assert c.checks["null_spaces"]["zero_rtol"] < 1e-10

@@ -26,7 +26,7 @@ from .packing import Packing
 
 __all__ = [
     "SCENES", "Scene", "disk_among_three", "ellipse_among_four", "ellipsoid_among_six", "fig5",
-    "fig5_flexible", "fig5_point", "lattice_critical_ratio", "normal_feet", "periodic_rectangular_lattice",
+    "fig5_flexible", "fig5_near_concurrent", "fig5_point", "lattice_critical_ratio", "normal_feet", "periodic_rectangular_lattice",
     "rattler_in_cage", "rectangular_lattice", "scene", "sphere_among_four",
     "square_lattice_disks", "tangent_center", "three_contacts_nonconcurrent",
     "triangular_lattice_disks",
@@ -370,6 +370,49 @@ def three_contacts_nonconcurrent(alpha=2.0, feet=(0.5 * np.pi + 0.25, 1.5 * np.p
     alpha = float(alpha)
     return _mobile_among_fixed((alpha, 1.0), list(feet), alpha, list(fixed), (alpha, 1.0),
                                "three_contacts_nonconcurrent")
+
+
+def fig5_near_concurrent(alpha=2.0, delta=1e-3):
+    """Fig. 5 with the normals *almost* concurrent: the third one misses I by ``delta``.
+
+    Source: :func:`fig5` (Fig. 5 of Donev et al. 2007) with its "left" contact foot moved
+    along the mobile ellipse's boundary (first-order in the foot parameter, so the miss is
+    ``delta`` to relative O(delta)) so that its normal line passes at distance ``delta``
+    from the common point I of the "top" and "bottom" normals; each fixed ellipse
+    touches with its flat side, as in :func:`fig5`.  For every ``delta`` > 0 the normals
+    are not concurrent: A (3 × 3) is nonsingular with σ_min ∝ ``delta``, there is no
+    self-stress, and v = A⁻ᵀ 1 opens all three contacts at first order — but only over a
+    window of motion that shrinks with ``delta`` (the rotation about I closes the flat
+    contacts at second order).  ``delta`` = 0 is :func:`fig5` (jammed, 2).  The stability
+    study "Conditioning" (docs/stability.md) sweeps ``delta`` to find where the certifier
+    can still tell the two apart.
+
+    Expected verdict: ``not_jammed`` at order 1 for every ``delta`` > 0.
+
+    Parameters
+    ----------
+    alpha : float
+        Aspect ratio α > 1 (every ellipse has semiaxes (α, 1)).
+    delta : float
+        Distance of the third normal line from I, in units of the short semiaxis.
+
+    Returns
+    -------
+    Packing
+    """
+    alpha = float(alpha)
+    point = fig5_point(alpha)
+    top, bottom, left = _pick_feet(normal_feet(alpha, 1.0, point), ("top", "bottom", "left"))
+
+    def miss(t):  # signed distance of I from the normal line at foot t
+        foot, n = _ellipse_point_normal(alpha, 1.0, t)
+        d = point - foot
+        return d[0] * n[1] - d[1] * n[0]
+
+    h = 1e-6  # central difference of the miss in t (exact to O(h²) ~ 1e-12 relative)
+    slope = (miss(left + h) - miss(left - h)) / (2 * h)
+    return _mobile_among_fixed((alpha, 1.0), [top, bottom, left + float(delta) / slope], alpha,
+                               "flat", (alpha, 1.0), "fig5_near_concurrent")
 
 
 def disk_among_three(radius=1.0):

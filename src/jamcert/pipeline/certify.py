@@ -40,6 +40,7 @@ from ..tolerances import (
     NEAR_PAIR_BAND,
     NEAR_PAIR_SUGGEST_FACTOR,
     NEAR_PAIRS_SHOWN,
+    RANK_RTOL,
     SPARSE_FIRST_DOF,
 )
 from .certificate import Certificate, format_bound, suggested_contact_tol
@@ -51,6 +52,7 @@ from .first_order import (
     only_trivial_motions,
     rattler_flex,
 )
+from .margins import BELOW, side
 from .rigorous import attach_proof
 from .second_order import hk_test, hv_test
 from .stages import (
@@ -359,10 +361,40 @@ def analyse(backbone: Backbone, *, solver, rank_rtol, rigorous, k, clock, proof_
     else:
         second = hk_test if nulls.V is None else hv_test
         outcome = preceded_by(checks, second(backbone, system, nulls, f, solver=solver, clock=clock))
+    # the auto rank rule counted singular values above the fixed floor as zero (or ones within
+    # the decision band below it): the jamming test then ran on an approximate self-stress,
+    # i.e. on a nearby network (docs/stability.md, "Conditioning")
+    approximate = (outcome.verdict == "jammed" and rank_rtol is None
+                   and side(nulls.zero_rtol, RANK_RTOL) != BELOW)
+    if approximate:
+        alt = analyse(backbone, solver=solver, rank_rtol=RANK_RTOL, rigorous=False, k=k, clock=clock)
+        if alt.outcome.verdict == "not_jammed" and alt.outcome.evidence == "witness":
+            return replace(alt, outcome=refuted_by_motion(alt.outcome, nulls.zero_rtol))
+        outcome = replace(outcome, checks={**outcome.checks, "approximate_stress": {
+            "zero_rtol": nulls.zero_rtol, "rank_rtol_floor": RANK_RTOL,
+            "fixed_floor_verdict": alt.outcome.verdict, "fixed_floor_reason": alt.outcome.reason}})
     if rigorous and outcome.verdict == "jammed":
         proved_on = (backbone, system) if proof_packing is None else exact_backbone(proof_packing, backbone)
         outcome = attach_proof(outcome, *proved_on, k=k, clock=clock)
+        if approximate and outcome.evidence == "rigorous":
+            outcome = replace(outcome, evidence="numerical", reason=outcome.reason + (
+                f"; the proof is for a stress with A f != 0: the rank rule counted sigma = "
+                f"{nulls.zero_rtol:.3g} sigma_max (above the fixed floor {RANK_RTOL:g}) as zero, so it "
+                "holds for a nearby network with an exact self-stress, not for this packing "
+                "(checks.approximate_stress)"))
     return Analysis(backbone, outcome, system, nulls)
+
+
+def refuted_by_motion(outcome: Outcome, zero_rtol: float) -> Outcome:
+    """The checked motion ``outcome`` of the fixed rank floor, which overrides a ``jammed``
+    that rested on an approximate self-stress (a motion checked on the packing is a proof;
+    the approximate stress is a self-stress of a nearby network only)."""
+    return replace(outcome, reason=outcome.reason + (
+        f"; the auto rank rule had counted sigma = {zero_rtol:.3g} sigma_max as zero (an approximate "
+        "self-stress) and found the nearby network with that stress jammed; the checked motion "
+        "decides for this packing (checks.approximate_stress)"),
+        checks={**outcome.checks, "approximate_stress": {
+            "zero_rtol": zero_rtol, "rank_rtol_floor": RANK_RTOL, "refuted_by": "witness"}})
 
 
 def exact_copy(packing: Packing, unit: float) -> Packing | None:
