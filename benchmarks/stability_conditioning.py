@@ -151,6 +151,9 @@ def plot(rows, path):
             ax.loglog([r["x"] for r in rs], [r["cond"] for r in rs], "o-", label=f"{s}: cond(A)")
             mk = [r for r in rs if r.get("margin")]
             ax.loglog([r["x"] for r in mk], [r["margin"] for r in mk], "x:", label=f"{s}: margin")
+            lb = [r for r in rs if r.get("lower_bound")]
+            ax.loglog([r["x"] for r in lb], [r["lower_bound"] for r in lb], "+", ms=9,
+                      label=f"{s}: certified λ_min(H_k)")
         if key == "near":
             for r in rows:
                 if r["study"].startswith(key) and r.get("verdict"):
@@ -160,7 +163,7 @@ def plot(rows, path):
             ax.invert_xaxis()
         ax.set_xlabel(label)
         ax.legend(fontsize=6)
-    axes[0].set_ylabel("cond(A) (nonzero σ), margin")
+    axes[0].set_ylabel("cond(A) (nonzero σ), margin, certified bound")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
 
