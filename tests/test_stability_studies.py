@@ -315,3 +315,69 @@ class TestConditioning:
         ref = _certify(scenes.fig5(2.0), rigorous=True)
         assert (c.verdict, c.order, c.evidence) == (ref.verdict, ref.order, ref.evidence)
         assert c.checks["null_spaces"]["zero_rtol"] < 1e-10
+
+
+# ------------------------------------------------------------------ solver tolerances
+# Measured (docs/stability.md, "Solver tolerances"): at the project's default options every
+# backend's answer is right; at settings ≥ 1e-6 the backends report `optimal` for LP (13)
+# on fig5_near_concurrent(δ = 1e-6), which has no self-stress (σ_min/σ_max ≈ 1e-7), and
+# for the SDP of the ellipse among four at α − 1 = 1e-6 (t* = 8e-6) with a t more than 10 %
+# off or of the wrong sign; the re-checks of the solver layer call those answers inaccurate.
+class TestSolverTolerances:
+    def test_lp13_without_a_self_stress_is_infeasible_at_the_defaults(self):
+        from jamcert.opt import lp
+
+        A = certify(scenes.fig5_near_concurrent(2.0, 1e-6)).details["system"].A
+        A = A.toarray() if hasattr(A, "toarray") else np.asarray(A)
+        s = np.linalg.svd(A, compute_uv=False)
+        assert s[-1] / s[0] > 1e-8  # the reference: A is nonsingular, no self-stress
+        for solver in ("clarabel", "highs"):
+            r = lp.strict_self_stress(A, solver=solver, find_flex=False)
+            assert r.kind == "none" and r.f is None, r.message
+
+    @pytest.mark.parametrize("solver, options", [
+        ("clarabel", {"tol_feas": 1e-3, "tol_gap_abs": 1e-3, "tol_gap_rel": 1e-3}),
+        ("highs", {"highs_options": {"primal_feasibility_tolerance": 1e-4,
+                                     "dual_feasibility_tolerance": 1e-4}}),
+    ])
+    def test_lp13_optimal_at_a_loose_setting_is_not_taken(self, solver, options):
+        from jamcert.opt import lp
+
+        A = certify(scenes.fig5_near_concurrent(2.0, 1e-6)).details["system"].A
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", InaccurateSolveWarning)
+            r = lp.strict_self_stress(A, solver=solver, solver_options=options, find_flex=False)
+        assert r.lp.backend_status == "optimal"  # the backend's claim, within its tolerance
+        assert r.status != "optimal", r.message  # the re-check on the original A refuses it
+
+    def _sdp_input(self):
+        c = certify(scenes.ellipse_among_four(1.0 + 1e-6))
+        d = c.details
+        from jamcert.rigidity.spectral import projected_stress
+
+        S, V, system = d["stress_basis"], d["floppy_basis"], d["system"]
+        G = np.stack([projected_stress(V, system.stress_matrix(S[:, q])) for q in range(S.shape[1])])
+        return S, G
+
+    def test_sdp_at_the_defaults_finds_the_margin(self):
+        from jamcert.opt import sdp
+
+        S, G = self._sdp_input()
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", InaccurateSolveWarning)
+            r = sdp.prestress_stability(S, G, solver="scs", method="direct")
+        # t* = 8 (α − 1) to first order (H_V = f_curv h_curv + f_flat h_flat, h_flat = −h_curv)
+        assert r.status == "optimal" and 7.9e-6 < r.t < 8.1e-6, r.message
+
+    @pytest.mark.parametrize("solver", ["clarabel", "scs"])
+    def test_sdp_at_a_loose_setting_is_inaccurate_and_its_t_a_lower_bound(self, solver):
+        from jamcert.opt import sdp
+
+        S, G = self._sdp_input()
+        opts = ({"tol_feas": 1e-3, "tol_gap_abs": 1e-3, "tol_gap_rel": 1e-3} if solver == "clarabel"
+                else {"eps_abs": 1e-3, "eps_rel": 1e-3})
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", InaccurateSolveWarning)
+            r = sdp.prestress_stability(S, G, solver=solver, method="direct", solver_options=opts)
+        assert r.status != "optimal", r.message
+        assert r.t is None or r.t < 8.1e-6  # recomputed from w: never above the optimum
