@@ -32,10 +32,10 @@ import time
 from pathlib import Path
 
 import numpy as np
+from stability_sphere_point import markdown_table, timed_certify  # noqa: E402  (this folder is on sys.path)
 
 from jamcert import scenes
 from jamcert.packing import Packing
-from stability_sphere_point import markdown_table, timed_certify  # noqa: E402  (this folder is on sys.path)
 
 IMG = Path(__file__).resolve().parent.parent / "docs" / "img"
 
@@ -180,8 +180,9 @@ def main(argv=None):
     print("\n## Reasons\n")
     print(markdown_table(rows, ["study", "x", "approx", "wrong", "reason"], {"x": ".3g"}))
     wrong = [r for r in rows if r.get("wrong")]
-    print(f"\nwrong verdicts: {len(wrong)}" + "".join(f"\n  {r['study']} x = {r['x']:g}: {r['verdict']}, "
-                                                   f"{r['verdict_rig']} ({r['evidence_rig']})" for r in wrong))
+    print(f"\nwrong verdicts: {len(wrong)}" + "".join(
+        f"\n  {r['study']} x = {r['x']:g}: {r['verdict']}, {r['verdict_rig']} ({r['evidence_rig']})"
+        for r in wrong))
     IMG.mkdir(parents=True, exist_ok=True)
     plot(rows, IMG / "stability_conditioning.png")
     print(f"\nwrote {IMG / 'stability_conditioning.png'}; {time.process_time() - t0:.1f} CPU s")

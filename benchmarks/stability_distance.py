@@ -36,12 +36,12 @@ import warnings
 from pathlib import Path
 
 import numpy as np
+from stability_sphere_point import markdown_table  # noqa: E402  (this folder is on sys.path)
 
 from jamcert import certify
 from jamcert.errors import JamcertError
 from jamcert.geometry import contact_network
 from jamcert.io import atomic_write, json_ready, load_packing, save_packing
-from stability_sphere_point import markdown_table  # noqa: E402  (this folder is on sys.path)
 
 IMG = Path(__file__).resolve().parent.parent / "docs" / "img"
 CACHE = Path(os.environ.get("JAMCERT_BENCH_CACHE", Path.home() / ".cache" / "jamcert-bench")) / "stability"
@@ -176,9 +176,11 @@ def plot(rows, path):
         if not rs:
             continue
         p = [r["p"] for r in rs]
-        ax.loglog(p, [max(r["gap_median"], 1e-17) for r in rs], mk + "-", label=f"{kind}: median ζ of the reference contacts")
+        ax.loglog(p, [max(r["gap_median"], 1e-17) for r in rs], mk + "-",
+                  label=f"{kind}: median ζ of the reference contacts")
         ax.loglog(p, [r["other_min"] for r in rs], mk + ":", label=f"{kind}: smallest ζ of the other pairs")
-        bx.loglog(p, [r["sigma_min_refnet"] for r in rs], mk + "-", label=f"{kind}: σ_min/σ_max, reference network")
+        bx.loglog(p, [r["sigma_min_refnet"] for r in rs], mk + "-",
+                  label=f"{kind}: σ_min/σ_max, reference network")
         bx.loglog(p, [r["sigma_min"] or np.nan for r in rs], mk + ":", label=f"{kind}: σ_min/σ_max, MD list")
     pp = np.array([1e3, 1e10])
     ax.loglog(pp, 1.0 / pp, "k--", lw=0.8, label="1/p")
@@ -209,9 +211,9 @@ def main(argv=None):
     for kind in kinds:
         rs = [r for r in rows if r["kind"] == kind and r.get("gap_median", 0) > 0]
         if len(rs) >= 2:
-            print(f"\n{kind}: slope of log(median gap) against log p: "
-                  f"{fit_slope([r['p'] for r in rs], [r['gap_median'] for r in rs]):.3f} "
-                  f"(against log p_final: {fit_slope([r['p_final'] for r in rs], [r['gap_median'] for r in rs]):.3f})")
+            p, gap, p_final = ([r[k] for r in rs] for k in ("p", "gap_median", "p_final"))
+            print(f"\n{kind}: slope of log(median gap) against log p: {fit_slope(p, gap):.3f} "
+                  f"(against log p_final: {fit_slope(p_final, gap):.3f})")
     print("\n## Approximate stress and verdicts\n")
     print(markdown_table(rows, ["kind", "p", "sigma_min", "sigma_gap", "sigma_min_refnet",
                                 "zero_rtol_refnet", "sigma_gap_refnet", "v_unsnapped", "v_bare",

@@ -43,12 +43,12 @@ import warnings
 from pathlib import Path
 
 import numpy as np
+from stability_sphere_point import markdown_table  # noqa: E402  (this folder is on sys.path)
 
 from jamcert import certify, scenes
 from jamcert.opt import lp, sdp
 from jamcert.opt.solve import backend_options
 from jamcert.rigidity.spectral import projected_stress
-from stability_sphere_point import markdown_table  # noqa: E402  (this folder is on sys.path)
 
 IMG = Path(__file__).resolve().parent.parent / "docs" / "img"
 TOLS = (1e-3, 1e-4, 1e-6, 1e-8, 1e-10)
@@ -216,7 +216,8 @@ def plot(lrows, srows, path):
     ax.set_ylabel("LP (13): recomputed ‖Af‖/(‖A‖‖f‖)")
     ax.legend(fontsize=5)
     for (scene, solver) in sorted({(r["scene"], r["solver"]) for r in srows}):
-        rs = [r for r in srows if r["scene"] == scene and r["solver"] == solver and r.get("t_err") is not None]
+        rs = [r for r in srows
+              if r["scene"] == scene and r["solver"] == solver and r.get("t_err") is not None]
         bx.loglog([r["tol"] for r in rs], [max(r["t_err"], 1e-17) for r in rs], marks[solver] + "-",
                   label=f"{solver}, {scene}", ms=4, lw=0.8)
     bx.loglog([1e-10, 1e-3], [1e-10, 1e-3], "k--", lw=0.8, label="= setting")
@@ -246,11 +247,13 @@ def main(argv=None):
         lrows += rows
         if G is not None:
             srows += sdp_rows(name, S, G)
-    fmt = {"tol": ".0e", "t": ".3f", "rep_primal": ".1e", "rec_primal": ".1e", "rep_dual": ".1e", "rel_Af": ".2e", "min_f": ".3g", "eps_err": ".1e",
+    fmt = {"tol": ".0e", "t": ".3f", "rep_primal": ".1e", "rec_primal": ".1e", "rep_dual": ".1e",
+           "rel_Af": ".2e", "min_f": ".3g", "eps_err": ".1e",
            "t_reported": ".6g", "t_rec": ".6g", "t_checked": ".6g", "t_err": ".1e", "t_ref": ".6g"}
     print("\n## LP (13)\n")
     print(markdown_table(lrows, ["scene", "solver", "tol", "reported", "rep_primal", "rec_primal",
-                                 "rep_dual", "rel_Af", "min_f", "eps_err", "checked", "lies", "misleads", "t"], fmt))
+                                 "rep_dual", "rel_Af", "min_f", "eps_err", "checked", "lies", "misleads",
+                                 "t"], fmt))
     print("\n## Pre-stress SDP (direct)\n")
     print(markdown_table(srows, ["scene", "solver", "tol", "reported", "t_reported", "t_rec", "t_err",
                                  "min_f", "checked", "t_checked", "lies", "misleads", "t"], fmt))

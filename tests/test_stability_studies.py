@@ -1,11 +1,12 @@
-"""The two stability studies of issue 15 pinned on both sides of their breaking points.
+"""The stability studies of issue 15 pinned on both sides of their breaking points.
 
-docs/stability.md ("The sphere point", "The stiffness k") has the sweeps
-(benchmarks/stability_sphere_point.py, benchmarks/stability_stiffness.py); each test here
-takes a point at least a decade away from the break it names, so no assertion hinges on
-rounding.  The references are the scenes' constructions (jamcert.scenes: Fig. 5 is jammed
-at order 2 for every α > 1, its flexible variant is not jammed, the ellipse among four is
-jammed) and a dense eigenvalue computation of H_k.
+docs/stability.md ("The sphere point", "The stiffness k", "Distance to jamming",
+"Conditioning", "Solver tolerances") has the sweeps (benchmarks/stability_*.py); each
+test here takes a point at least a decade away from the break it names, so no assertion
+hinges on rounding.  The references are the scenes' constructions (jamcert.scenes: Fig. 5
+is jammed at order 2 for every α > 1, its flexible variant is not jammed, the ellipse among
+four is jammed, Fig. 5 with non-concurrent normals is not jammed), the snapped packing's
+verdict and contacts, SVDs of A and a dense eigenvalue computation of H_k.
 """
 
 from __future__ import annotations

@@ -26,7 +26,8 @@ from .packing import Packing
 
 __all__ = [
     "SCENES", "Scene", "disk_among_three", "ellipse_among_four", "ellipsoid_among_six", "fig5",
-    "fig5_flexible", "fig5_near_concurrent", "fig5_point", "lattice_critical_ratio", "normal_feet", "periodic_rectangular_lattice",
+    "fig5_flexible", "fig5_near_concurrent", "fig5_point", "lattice_critical_ratio", "normal_feet",
+    "periodic_rectangular_lattice",
     "rattler_in_cage", "rectangular_lattice", "scene", "sphere_among_four",
     "square_lattice_disks", "tangent_center", "three_contacts_nonconcurrent",
     "triangular_lattice_disks",
