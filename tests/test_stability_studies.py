@@ -1,15 +1,17 @@
-"""The two stability studies of issue 15 pinned on both sides of their breaking points.
+"""The stability studies of issue 15 pinned on both sides of their breaking points.
 
-docs/stability.md ("The sphere point", "The stiffness k") has the sweeps
-(benchmarks/stability_sphere_point.py, benchmarks/stability_stiffness.py); each test here
-takes a point at least a decade away from the break it names, so no assertion hinges on
-rounding.  The references are the scenes' constructions (jamcert.scenes: Fig. 5 is jammed
-at order 2 for every α > 1, its flexible variant is not jammed, the ellipse among four is
-jammed) and a dense eigenvalue computation of H_k.
+docs/stability.md ("The sphere point", "The stiffness k", "Distance to jamming",
+"Conditioning", "Solver tolerances") has the sweeps (benchmarks/stability_*.py); each
+test here takes a point at least a decade away from the break it names, so no assertion
+hinges on rounding.  The references are the scenes' constructions (jamcert.scenes: Fig. 5
+is jammed at order 2 for every α > 1, its flexible variant is not jammed, the ellipse among
+four is jammed, Fig. 5 with non-concurrent normals is not jammed), the snapped packing's
+verdict and contacts, SVDs of A and a dense eigenvalue computation of H_k.
 """
 
 from __future__ import annotations
 
+import functools
 import warnings
 
 import numpy as np
@@ -17,6 +19,8 @@ import pytest
 
 from jamcert import certify, scenes
 from jamcert.errors import InaccurateSolveWarning
+from jamcert.geometry import contact_network
+from jamcert.packing import Packing
 
 
 def _certify(p, **kw):
@@ -186,3 +190,195 @@ def test_shape_rtol_merge_in_3d(semiaxes, dof):
     (row,) = c.checks["merged_shapes"]
     assert row["particle"] == 0 and 0 < row["relative_difference"] < 1e-14
     assert c.rigorous.get("merged_shapes") is True
+
+
+# ------------------------------------------------------------------ distance to jamming
+# Measured (docs/stability.md, "Distance to jamming"; 60 binary disks/ellipses α = 1.5,
+# seed 1): the median ζ of the jamming point's contacts in the MD packing is ≈ 2/p up to
+# p ≈ 1e8 (where the generator's pressure saturates); certify on the MD list is right
+# (disks: jammed) at p = 1e4, 1e5 and inconclusive from 1e6 (the list misses 5-10
+# contacts of the jamming point); the default contact rule (|ζ| ≤ 1e-9) misses almost
+# every contact at every p; the snap works from p = 1e4 (ellipses) and refuses at 1e3.
+class TestDistanceToJamming:
+    @staticmethod
+    @functools.cache
+    def md(ratio, pressure):
+        from jamcert.md import generate_packing
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            return generate_packing(60, 2, ratio=ratio, target_pressure=pressure, rng=1,
+                                    mixture="binary")
+
+    @staticmethod
+    @functools.cache
+    def snapped(ratio, pressure):
+        from jamcert import snap_to_contact
+
+        return snap_to_contact(TestDistanceToJamming.md(ratio, pressure)[0]).packing
+
+    @pytest.mark.parametrize("ratio, pressure, order", [(1.0, 1e4, 1), (1.0, 1e7, 1), (1.5, 1e4, 2)])
+    def test_snapped_packing_is_jammed_and_its_gaps_scale_like_one_over_p(self, ratio, pressure, order):
+        p, _, _, stats = self.md(ratio, pressure)
+        ref = self.snapped(ratio, pressure)
+        c = _certify(ref)
+        assert (c.verdict, c.order) == ("jammed", order), c.reason
+        # free volume: the gaps of the jamming point's contacts are ~d/p (measured 1.6 … 2.5)
+        z = contact_network(p.replace(contacts=ref.contacts), n_near=0, check_overlaps=False).zeta
+        assert 0.5 < np.median(z) * stats["pressure_final"] < 5
+
+    def test_md_list_is_right_a_decade_before_its_break(self):
+        p = self.md(1.0, 1e4)[0]
+        c = _certify(p)
+        assert (c.verdict, c.order) == ("jammed", 1), c.reason
+
+    @pytest.mark.parametrize("ratio, pressure", [(1.0, 1e7), (1.5, 1e7)])
+    def test_md_list_past_its_break_is_inconclusive(self, ratio, pressure):
+        c = _certify(self.md(ratio, pressure)[0])
+        assert c.verdict == "inconclusive", c.reason
+
+    @pytest.mark.parametrize("ratio, pressure", [(1.0, 1e4), (1.0, 1e7), (1.5, 1e7)])
+    def test_default_contact_rule_is_never_jammed_off_the_jamming_point(self, ratio, pressure):
+        # without the list, |ζ| ≤ 1e-9 finds (almost) no contact: rattlers moved by a checked
+        # motion (true of the packing as given: its gaps are open) with the snap hint
+        c = _certify(self.md(ratio, pressure)[0].replace(contacts=None))
+        assert c.verdict in ("not_jammed", "inconclusive"), c.reason
+        if c.verdict == "not_jammed":
+            assert c.evidence == "witness" and "not at a jamming point" in c.reason
+
+    def test_snap_refuses_a_decade_below_where_it_works(self):
+        from jamcert import snap_to_contact
+        from jamcert.errors import NotNearJammingError
+
+        with pytest.raises(NotNearJammingError):
+            snap_to_contact(self.md(1.5, 1e3)[0])
+
+
+# ------------------------------------------------------------------ conditioning
+# Measured (docs/stability.md, "Conditioning"): no break up to aspect ratio 10 or size
+# ratio 10 (cond(A) ≤ 17 in the scenes, margins grow with α); near-concurrent normals
+# (scenes.fig5_near_concurrent, truth not_jammed for every δ > 0) are decided by a
+# checked motion down to δ = 1e-4; below, σ_min ≈ 0.09 δ σ_max is counted as zero (by
+# the auto rank rule's gap for δ ≳ 1e-8, by the fixed floor RANK_RTOL below) and the
+# ellipse is analysed as Fig. 5.
+class TestConditioning:
+    @pytest.mark.parametrize("name", ["fig5", "ellipse_among_four"])
+    @pytest.mark.parametrize("alpha", [1.5, 10.0])
+    def test_aspect_ratio_up_to_ten_is_proved(self, name, alpha):
+        c = _certify(scenes.scene(name, alpha=alpha), rigorous=True)
+        assert (c.verdict, c.order, c.evidence) == ("jammed", 2, "rigorous"), c.reason
+
+    def test_lattice_of_aspect_ratio_ten_is_proved(self):
+        c = _certify(scenes.rectangular_lattice(4, 4, alpha=10.0), rigorous=True)
+        assert (c.verdict, c.order, c.evidence) == ("jammed", 2, "rigorous"), c.reason
+
+    @pytest.mark.parametrize("ratio", [1.4, 10.0])
+    def test_small_disk_among_three_large_ones_is_proved(self, ratio):
+        R = ratio
+        ang = np.deg2rad([90.0, 210.0, 330.0])
+        centers = np.vstack([[0.0, 0.0], (1.0 + R) * np.column_stack([np.cos(ang), np.sin(ang)])])
+        p = Packing(dim=2, centers=centers, semiaxes=np.vstack([[1.0, 1.0]] + [[R, R]] * 3),
+                    orientations=np.zeros(4), frozen=np.array([False, True, True, True]),
+                    contacts=[(0, 1), (0, 2), (0, 3)])
+        c = _certify(p, rigorous=True)
+        assert (c.verdict, c.order, c.evidence) == ("jammed", 1, "rigorous"), c.reason
+
+    @pytest.mark.parametrize("delta", [1e-2, 1e-3])
+    def test_near_concurrent_normals_unjam_by_a_checked_motion(self, delta):
+        # δ = 1e-3 was `jammed`, order 2, evidence rigorous before the fix: the auto rank
+        # rule counted σ = 9e-5 σ_max as zero and the proof ran on an approximate stress
+        p = scenes.fig5_near_concurrent(2.0, delta)
+        for kw in ({}, {"rigorous": True}):
+            c = _certify(p, **kw)
+            assert (c.verdict, c.order, c.evidence) == ("not_jammed", 1, "witness"), c.reason
+        # the independent reference: A is 3 × 3 and nonsingular, σ_min ∝ δ
+        A = c.details["system"].A
+        s = np.linalg.svd(A.toarray() if hasattr(A, "toarray") else np.asarray(A), compute_uv=False)
+        assert 0.02 * delta < s[-1] / s[0] < 0.5 * delta
+
+    def test_approximate_stress_is_never_rigorous(self):
+        c = _certify(scenes.fig5_near_concurrent(2.0, 1e-6), rigorous=True)
+        assert c.evidence != "rigorous", c.reason
+        rec = c.checks["approximate_stress"]
+        assert rec["zero_rtol"] > 1e-8 and rec["fixed_floor_verdict"] == "inconclusive"
+
+    @pytest.mark.xfail(strict=True, reason="open: between delta ~1e-7 and 1e-5 the auto rank "
+                       "rule's approximate stress gives `jammed` (numerical) though no self-stress "
+                       "exists and no checked motion does either; docs/stability.md, Conditioning")
+    def test_near_concurrent_normals_in_the_gap_band_are_not_jammed(self):
+        c = _certify(scenes.fig5_near_concurrent(2.0, 1e-6))
+        assert c.verdict in ("not_jammed", "inconclusive"), c.reason
+
+    def test_below_the_rank_floor_it_is_fig5(self):
+        # σ_min ≈ 9e-13 σ_max < RANK_RTOL: the certifier's resolution ends; the stored Fig. 5
+        # itself is non-concurrent by ~1e-16, so it is the same verdict by the same rule
+        c = _certify(scenes.fig5_near_concurrent(2.0, 1e-11), rigorous=True)
+        ref = _certify(scenes.fig5(2.0), rigorous=True)
+        assert (c.verdict, c.order, c.evidence) == (ref.verdict, ref.order, ref.evidence)
+        assert c.checks["null_spaces"]["zero_rtol"] < 1e-10
+
+
+# ------------------------------------------------------------------ solver tolerances
+# Measured (docs/stability.md, "Solver tolerances"): at the project's default options every
+# backend's answer is right; at settings ≥ 1e-6 the backends report `optimal` for LP (13)
+# on fig5_near_concurrent(δ = 1e-6), which has no self-stress (σ_min/σ_max ≈ 1e-7), and
+# for the SDP of the ellipse among four at α − 1 = 1e-6 (t* = 8e-6) with a t more than 10 %
+# off or of the wrong sign; the re-checks of the solver layer call those answers inaccurate.
+class TestSolverTolerances:
+    def test_lp13_without_a_self_stress_is_infeasible_at_the_defaults(self):
+        from jamcert.opt import lp
+
+        A = certify(scenes.fig5_near_concurrent(2.0, 1e-6)).details["system"].A
+        A = A.toarray() if hasattr(A, "toarray") else np.asarray(A)
+        s = np.linalg.svd(A, compute_uv=False)
+        assert s[-1] / s[0] > 1e-8  # the reference: A is nonsingular, no self-stress
+        for solver in ("clarabel", "highs"):
+            r = lp.strict_self_stress(A, solver=solver, find_flex=False)
+            assert r.kind == "none" and r.f is None, r.message
+
+    @pytest.mark.parametrize("solver, options", [
+        ("clarabel", {"tol_feas": 1e-3, "tol_gap_abs": 1e-3, "tol_gap_rel": 1e-3}),
+        ("highs", {"highs_options": {"primal_feasibility_tolerance": 1e-4,
+                                     "dual_feasibility_tolerance": 1e-4}}),
+    ])
+    def test_lp13_optimal_at_a_loose_setting_is_not_taken(self, solver, options):
+        from jamcert.opt import lp
+
+        A = certify(scenes.fig5_near_concurrent(2.0, 1e-6)).details["system"].A
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", InaccurateSolveWarning)
+            r = lp.strict_self_stress(A, solver=solver, solver_options=options, find_flex=False)
+        assert r.lp.backend_status == "optimal"  # the backend's claim, within its tolerance
+        assert r.status != "optimal", r.message  # the re-check on the original A refuses it
+
+    def _sdp_input(self):
+        c = certify(scenes.ellipse_among_four(1.0 + 1e-6))
+        d = c.details
+        from jamcert.rigidity.spectral import projected_stress
+
+        S, V, system = d["stress_basis"], d["floppy_basis"], d["system"]
+        G = np.stack([projected_stress(V, system.stress_matrix(S[:, q])) for q in range(S.shape[1])])
+        return S, G
+
+    def test_sdp_at_the_defaults_finds_the_margin(self):
+        from jamcert.opt import sdp
+
+        S, G = self._sdp_input()
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", InaccurateSolveWarning)
+            r = sdp.prestress_stability(S, G, solver="scs", method="direct")
+        # t* = 8 (α − 1) to first order (H_V = f_curv h_curv + f_flat h_flat, h_flat = −h_curv)
+        assert r.status == "optimal" and 7.9e-6 < r.t < 8.1e-6, r.message
+
+    @pytest.mark.parametrize("solver", ["clarabel", "scs"])
+    def test_sdp_at_a_loose_setting_is_inaccurate_and_its_t_a_lower_bound(self, solver):
+        from jamcert.opt import sdp
+
+        S, G = self._sdp_input()
+        opts = ({"tol_feas": 1e-3, "tol_gap_abs": 1e-3, "tol_gap_rel": 1e-3} if solver == "clarabel"
+                else {"eps_abs": 1e-3, "eps_rel": 1e-3})
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", InaccurateSolveWarning)
+            r = sdp.prestress_stability(S, G, solver=solver, method="direct", solver_options=opts)
+        assert r.status != "optimal", r.message
+        assert r.t is None or r.t < 8.1e-6  # recomputed from w: never above the optimum
