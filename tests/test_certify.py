@@ -212,3 +212,23 @@ def test_periodic_rattler_keeps_global_translations_removed():
     assert cert.rattlers == [5]
     assert cert.verdict == "jammed" and cert.n_floppy == 0, cert.reason
     assert cert.n_dof == 2 * (p.n - 1) - 2
+
+
+def test_open_listed_contacts_are_named_in_the_reason():
+    """A listed network whose contacts are open (an MD list at finite pressure) is
+    certified as that network; the reason says so, with the largest gap measured by the
+    brute-force contact function, and the exact scene gets no such caveat."""
+    from naive import naive_canonical, naive_pair_zetas
+
+    ref = scene("ellipse_among_four")
+    semi = ref.semiaxes.copy()
+    semi[~ref.frozen] *= 1 - 1e-4
+    shrunk = ref.replace(semiaxes=semi)
+    cert = certify(shrunk)
+    opened = cert.checks["open_listed"]
+    assert opened["count"] == len(ref.contacts)
+    zetas = naive_pair_zetas(shrunk)
+    want = max(zetas[naive_canonical(*c)] for c in ref.contacts)
+    assert opened["zeta_max"] == pytest.approx(want, rel=1e-6)
+    assert "listed contact(s) are open" in cert.reason and "--snap" in cert.reason
+    assert "open_listed" not in certify(ref).checks

@@ -163,7 +163,8 @@ def network_checks(net, tol, packing) -> dict:
     slightly larger tolerance changes the network.  ``near_cluster``: with fewer contacts
     than a rigid backbone needs, the near-contact cluster of the gaps when it reaches
     beyond tol (:func:`near_cluster`).  ``unlisted_touching``: with an explicit list, the
-    touching pairs it leaves out (``{pair, zeta}``).  Entries appear only when non-empty.
+    touching pairs it leaves out (``{pair, zeta}``).  ``open_listed``: listed contacts with
+    ζ > tol (``{count, zeta_max}``).  Entries appear only when non-empty.
     """
     out = {}
     near = net.near
@@ -176,6 +177,11 @@ def network_checks(net, tol, packing) -> dict:
         if band.size:
             out["near_pairs"] = [{"pair": _pair_list(near, k), "zeta": float(near["zeta"][k]),
                                   "factor": float(z[k] / tol)} for k in band]
+    # listed contacts beyond tol: a packing at finite pressure with its MD list (gaps up to
+    # 0.09 at p = 1e4 were measured, docs/stability.md)
+    open_ = net.zeta > tol
+    if open_.any():
+        out["open_listed"] = {"count": int(open_.sum()), "zeta_max": float(net.zeta.max())}
     un = net.unlisted
     if len(un.get("zeta", ())):
         out["unlisted_touching"] = [{"pair": _pair_list(un, k), "zeta": float(un["zeta"][k])}
@@ -229,6 +235,12 @@ def network_caveats(outcome: Outcome, checks, tol, trust_contacts) -> Outcome:
             reason = f"{note}: the unjamming motion of the listed contacts proves nothing ({reason})"
         else:
             reason = f"{reason}; {note}"
+    opened = checks.get("open_listed")
+    if opened:
+        reason += (f"; {opened['count']} listed contact(s) are open (zeta up to "
+                   f"{opened['zeta_max']:.3g} > contact_tol = {tol:g}; checks.open_listed): the "
+                   "verdict is about the listed network closed at its jamming point, not the "
+                   "packing as it stands (snap it: jamcert certify FILE --snap)")
     near = checks.get("near_pairs")
     if near:
         zmax = max(abs(p["zeta"]) for p in near)

@@ -397,8 +397,10 @@ def lp_chain(packing: Packing, proposed, grow, tol: float, max_iter: int, amin: 
                     f"{min(gains):.2g}–{max(gains):.2g} each in log-size at trust radius "
                     f"{ell:.2g} without slowing (total {log_scale:.3g} after {it + 1} LPs), "
                     f"and {polish_failed} Newton polishes from there failed (last: "
-                    f"{polish_error}): the packing densifies along a soft collective mode and "
-                    "is not near a jamming point (compress it further first)")
+                    f"{polish_error}): the packing densifies along soft collective modes, so "
+                    "it is not near a jamming point along them, and the first-order LPs "
+                    "creep there (MD packings of hypostatic particles stay so at any "
+                    "pressure, docs/snap.md: a higher pressure need not help)")
         if due:
             try:
                 # a degenerate optimum only where the LP gains nothing: during a creep it
