@@ -376,8 +376,13 @@ def analyse(backbone: Backbone, *, solver, rank_rtol, rigorous, k, clock, proof_
     # the auto rank rule counted singular values above the fixed floor as zero (or ones within
     # the decision band below it): the jamming test then ran on an approximate self-stress,
     # i.e. on a nearby network (docs/stability.md, "Conditioning")
+    # — unless the stress that decided is itself exact to rounding: the sparse route's
+    # zero_rtol is ~sqrt(eps) (eigenvalues of A^T A), 1.6e-8 on an exact lattice whose
+    # stress balances to 2.5e-15
     approximate = (outcome.verdict == "jammed" and rank_rtol is None
-                   and side(nulls.zero_rtol, RANK_RTOL) != BELOW)
+                   and side(nulls.zero_rtol, RANK_RTOL) != BELOW
+                   and side(equilibrium_defect(system.A, f if outcome.f is None else outcome.f),
+                            RANK_RTOL) != BELOW)
     if approximate:
         alt = analyse(backbone, solver=solver, rank_rtol=RANK_RTOL, rigorous=False, k=k, clock=clock)
         if alt.outcome.verdict == "not_jammed" and alt.outcome.evidence == "witness":
@@ -395,6 +400,14 @@ def analyse(backbone: Backbone, *, solver, rank_rtol, rigorous, k, clock, proof_
                 "holds for a nearby network with an exact self-stress, not for this packing "
                 "(checks.approximate_stress)"))
     return Analysis(backbone, outcome, system, nulls)
+
+
+def equilibrium_defect(A, f) -> float:
+    """‖A f‖ / ‖|A| |f|‖: how far f is from a self-stress, scale-free (inf if A f has no
+    terms)."""
+    f = np.asarray(f, dtype=float)
+    den = float(np.linalg.norm(abs(A) @ np.abs(f)))
+    return float(np.linalg.norm(A @ f)) / den if den > 0 else np.inf
 
 
 def refuted_by_motion(outcome: Outcome, zero_rtol: float) -> Outcome:
