@@ -1,0 +1,543 @@
+"""Speed against accuracy, three stages (issue 15, item 1; docs/speed_vs_accuracy.md).
+
+The competing methods of each stage run on the same packings in one run, and each answer's
+accuracy is recomputed here, never taken from the method:
+
+1. **Self-stress and null spaces** (Sec. V.C, LP (13)): the dense SVD
+   (`jamcert.rigidity.spectral.null_spaces`), shift-invert on AᵀA
+   (`sparse_self_stresses(A)`) and on AAᵀ (`sparse_self_stresses(Aᵀ)`: floppy modes, the
+   stresses by rank-nullity); each basis route then LP (13) on its basis (``f = S w``,
+   Clarabel); LP (13) in the A form through cvxpy with every installed backend among
+   Clarabel, HiGHS, OSQP, SCS (`jamcert.opt.lp.strict_self_stress`, which re-checks), and
+   through the direct HiGHS call of the solver layer (`jamcert.opt.solve.solve_box_lp`,
+   ``A f ≥ 0, −A f ≥ 0`` and a box ‖f‖∞ ≤ M that a strict stress of mean 1 never touches).
+   Accuracy: ‖A f‖/(‖A‖₂‖f‖) on the original A (‖A S‖₂/‖A‖₂ for a basis), min f / max f,
+   and the support {f > 1e-6 max f} against the dense-SVD route's.
+2. **Proofs** (Sec. VI.B): on H_k = k A Aᵀ − H(f) (k = PAPER_K·k_ref, the enclosure of
+   `jamcert.verify` with the geometry radii when they can be enclosed) of every packing the
+   certifier calls jammed: float λ_min (dense eigvalsh), float Cholesky (LAPACK), sparse
+   LDLᵀ inertia (qdldl), and the certified lower bound on λ_min by Rump's test and by
+   interval Cholesky, dense and sparse (`certified_lower_bound`).  Accuracy: certified
+   bound / float λ_min (1 is the best a proof can do).
+3. **Geometry** (Eqs. 25-27): the PW λ* by the safeguarded Newton of `jamcert.geometry.pw`
+   against bisection on F'(λ) (written here, numba), on random ellipse and ellipsoid pairs
+   with aspect ratios 1 … 10 and ζ from 1e-12 (near touching) to 1; ζ, λ, ∂ζ and ∂²ζ
+   against mpmath at 50 digits (λ* by mpmath's root finder; the derivatives of
+   ζ(x) = F(λ*(x), x) − 1 by the envelope theorem, ∇ζ = F_x and
+   ∇²ζ = F_xx − F_xλ F_λx / F_λλ, from central differences of F at 50 digits).
+
+Packings: scenes fig5, ellipse_among_four, sphere_among_four, ellipsoid_among_six, the
+6 × 6 rectangular lattice, and MD packings (`jamcert.md.generate_packing`, snapped to
+contact) of disks and ellipses at N = 100 and 1000, spheres and ellipsoids at N = 100,
+cached in ``~/.cache/jamcert-bench/sva`` (``--cache``).  ``--quick``: the scenes only and
+fewer geometry pairs.  Usage: ``PYTHONPATH=src python3 benchmarks/speed_vs_accuracy.py
+[--quick]``; prints markdown tables and writes ``docs/img/sva_{stress,proofs,geometry}.png``.
+Times are ``time.process_time`` (CPU seconds of this process, shared cores).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+import warnings
+from pathlib import Path
+
+import numba as nb
+import numpy as np
+import scipy.linalg as sla
+import scipy.sparse as sp
+from stability_sphere_point import markdown_table  # noqa: E402  (this folder is on sys.path)
+
+from jamcert import certify, scenes
+from jamcert.errors import EnclosureError
+from jamcert.geometry.pw import f_lambda_derivatives, inv_sym, matvec, pw_derivatives, pw_lambda
+from jamcert.opt import lp
+from jamcert.opt.solve import solve_box_lp
+from jamcert.rigidity.spectral import ldl_inertia, null_spaces, sigma_max_estimate, sparse_self_stresses
+from jamcert.verify import certified_lower_bound
+from jamcert.verify.geometry_enclosure import derivative_radii
+from jamcert.verify.matrix_enclosure import PAPER_K, enclose_stiffness_hessian, reference_stiffness
+
+IMG = Path(__file__).resolve().parent.parent / "docs" / "img"
+CACHE = os.path.expanduser("~/.cache/jamcert-bench/sva")
+SUPPORT_RTOL = 1e-6  # f_c > SUPPORT_RTOL·max f counts as carrying force
+MD_SET = (("disks", 100, 1e6), ("ellipses", 100, 1e6), ("spheres", 100, 1e6),
+          ("ellipsoids", 100, 1e4), ("disks", 1000, 1e6), ("ellipses", 1000, 1e4))
+#: above this many contacts the first-order backends OSQP and SCS are not run in the A form
+#: (measured here: minutes at M ≈ 2000, for answers that fail the re-check anyway)
+SLOW_LP_MAX_M = 700
+#: dense interval Cholesky (O(N_f³) in interval arithmetic) only up to this N_f
+DENSE_INTERVAL_MAX_NF = 700
+
+
+def _quiet(fn, *a, **kw):
+    """(result, CPU seconds); a raised error is the result."""
+    t = time.process_time()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        try:
+            out = fn(*a, **kw)
+        except Exception as exc:  # a failing method is a measurement too
+            out = exc
+    return out, time.process_time() - t
+
+
+# ------------------------------------------------------------------ packings
+def md_packing(shape, n, pressure, cache=CACHE):
+    """An MD packing (bench_snap's generator settings) snapped to contact, cached."""
+    from bench_snap import our_packing
+
+    from jamcert.io import read_packing, save_packing
+    from jamcert.snap import snap_to_contact
+
+    path = os.path.join(cache, f"{shape}-n{n}-p{pressure:g}-s1.snapped.json")
+    if os.path.exists(path):
+        return read_packing(path).packing
+    os.makedirs(cache, exist_ok=True)
+    p = snap_to_contact(our_packing(cache, shape, n, pressure, 1)[0]).packing
+    save_packing(p, path)
+    return p
+
+
+def packings(quick, cache=CACHE):
+    """(name, N, packing) of the benchmark set (fixed: the issue's rules are tuned on it)."""
+    out = [("fig5", 1, scenes.fig5(2.0)), ("ellipse_among_four", 1, scenes.ellipse_among_four(2.0)),
+           ("sphere_among_four", 1, scenes.sphere_among_four()),
+           ("ellipsoid_among_six", 1, scenes.ellipsoid_among_six()),
+           ("rectangular_lattice 6x6", 36, scenes.rectangular_lattice(6, 6, alpha=2.0))]
+    if not quick:
+        out += [(f"MD {s} p={p:g}", n, md_packing(s, n, p, cache)) for s, n, p in MD_SET]
+    return out
+
+
+def systems(quick, cache=CACHE):
+    """(name, N, packing, certificate, system, CPU s) per packing (the backbone's A, blocks)."""
+    rows = []
+    for name, n, p in packings(quick, cache):
+        c, t = _quiet(certify, p)
+        rows.append((name, n, p, c, c.details["system"], t))
+    return rows
+
+
+# ------------------------------------------------------------------ stage 1
+def rel_residual(A, f, norm_a):
+    return float(np.linalg.norm(A @ f) / (norm_a * np.linalg.norm(f)))
+
+
+def support(f):
+    f = np.asarray(f, float)
+    return set(np.flatnonzero(f > SUPPORT_RTOL * f.max()).tolist())
+
+
+def lp13_direct_highs(A):
+    """LP (13) in the A form by HiGHS called directly (`solve_box_lp`): f or None, status."""
+    nf, m = A.shape
+    A = sp.csr_matrix(A)
+    # variables (f, ε): A f ≥ 0, −A f ≥ 0, f − ε ≥ 0, ±(eᵀf − M) ≥ 0; max ε
+    e = sp.csr_matrix(np.ones((1, m)))
+    G = sp.bmat([[A, None], [-A, None], [sp.identity(m), -np.ones((m, 1))],
+                 [e, None], [-e, None]], format="csc")
+    g = np.concatenate([np.zeros(2 * nf + m), [m, -m]])
+    c = np.zeros(m + 1)
+    c[-1] = -1.0
+    lower = np.concatenate([np.full(m, -float(m)), [-float(m)]])
+    upper = np.concatenate([np.full(m, float(m)), [1.0]])
+    r = solve_box_lp(c, G, g, lower, upper)
+    return (None if r.x is None else r.x[:m]), r.status
+
+
+def stress_rows(name, n, A, solvers):
+    """Stage 1 on one rigidity matrix A (N_f × M)."""
+    A = sp.csc_matrix(A)
+    nf, m = A.shape
+    dense = nf * m <= 4e6
+    norm_a = float(sla.norm(A.toarray(), 2)) if dense else sigma_max_estimate((A.T @ A).tocsc())
+    rows, ref = [], None
+
+    def add(method, t, f=None, basis=None, n_ss=None, status=None):
+        row = {"packing": name, "N": n, "M": m, "method": method, "t": t, "n_ss": n_ss,
+               "status": status}
+        if basis is not None and basis.size:
+            row["rel_res"] = float(np.linalg.norm((A @ basis), 2) / norm_a)
+        if f is not None and np.all(np.isfinite(f)) and np.linalg.norm(f) > 0:
+            f = f / np.mean(f) if np.mean(f) != 0 else f
+            row.update({"rel_res": rel_residual(A, f, norm_a), "min/max f": float(f.min() / f.max())})
+            if ref is not None:
+                row["support_diff"] = len(support(f) ^ ref)
+        rows.append(row)
+        return row
+
+    def basis_lp(S):
+        if S.shape[1] == 0:
+            return None
+        r = lp.strict_self_stress(A, S=S, solver="clarabel", find_flex=False)
+        return r.f
+
+    if dense:
+        (ns, t1) = _quiet(null_spaces, A)
+        (f, t2) = _quiet(basis_lp, ns.S)
+        ref = support(f) if f is not None else None
+        add("dense SVD", t1, basis=ns.S, n_ss=ns.n_stresses)
+        add("dense SVD + LP13(S)", t1 + t2, f=f, n_ss=ns.n_stresses)
+    spec, t1 = _quiet(sparse_self_stresses, A)
+    if isinstance(spec, Exception):
+        add("shift-invert AᵀA", t1, status=type(spec).__name__)
+    else:
+        add("shift-invert AᵀA", t1, basis=spec.S, n_ss=spec.S.shape[1])
+        f, t2 = _quiet(basis_lp, spec.S)
+        add("shift-invert AᵀA + LP13(S)", t1 + t2, f=f, n_ss=spec.S.shape[1])
+    if m > nf:  # AAᵀ: floppy modes, the stresses by rank-nullity (certify's route when M > N_f)
+        spec, t1 = _quiet(sparse_self_stresses, A.T.tocsc())
+        if not isinstance(spec, Exception):
+            row = add("shift-invert AAᵀ", t1, n_ss=m - nf + spec.S.shape[1])
+            if spec.S.size:
+                row["rel_res"] = float(np.linalg.norm(A.T @ spec.S, 2) / norm_a)
+    for s in solvers:
+        if s in ("osqp", "scs") and m > SLOW_LP_MAX_M:
+            continue
+        r, t = _quiet(lp.strict_self_stress, A, solver=s, find_flex=False)
+        if isinstance(r, Exception):
+            add(f"LP13(A) cvxpy {s}", t, status=type(r).__name__)
+        else:
+            add(f"LP13(A) cvxpy {s}", t, f=r.f, status=r.status)
+    (res, t) = _quiet(lp13_direct_highs, A)
+    if isinstance(res, Exception):
+        add("LP13(A) HiGHS direct", t, status=type(res).__name__)
+    else:
+        add("LP13(A) HiGHS direct", t, f=res[0], status=res[1])
+    return rows
+
+
+# ------------------------------------------------------------------ stage 2
+def hk_enclosure(p, c, system):
+    """(H_mid, H_rad, k, enclosed) of H_k for the certificate's stress f."""
+    f = np.asarray(c.self_stress, float)
+    kw = dict(blocks=system.blocks, index=system.index, f=f)
+    enclosed = True
+    try:
+        bb = p if p.length_unit() == 1.0 else p.rescaled(1.0 / p.length_unit())
+        A_rad, blocks_rad = derivative_radii(bb, c.details["network"], system)
+        kw.update(A_rad=A_rad, blocks_rad=blocks_rad)
+    except (EnclosureError, ValueError):
+        enclosed = False
+    k = PAPER_K * reference_stiffness(system.A, **kw)
+    mid, rad = enclose_stiffness_hessian(system.A, k, **kw)
+    return mid, rad, k, enclosed
+
+
+def proof_rows(name, n, p, c, system):
+    """Stage 2: float tests and certified bounds on one H_k."""
+    mid, rad, k, enclosed = hk_enclosure(p, c, system)
+    nf = mid.shape[0]
+    base = {"packing": name, "N": n, "N_f": nf, "k": k, "enclosed": enclosed}
+    rows = []
+    dm = mid.toarray()
+    lam, t = _quiet(lambda: float(sla.eigvalsh(dm, subset_by_index=[0, 0])[0]))
+    rows.append({**base, "method": "float λ_min (eigvalsh)", "t": t, "value": lam})
+    ch, t = _quiet(sla.cholesky, dm, lower=True)
+    rows.append({**base, "method": "float Cholesky (LAPACK)", "t": t,
+                 "proved": not isinstance(ch, Exception)})
+    neg, t = _quiet(ldl_inertia, mid)
+    rows.append({**base, "method": "sparse LDLᵀ inertia (qdldl)", "t": t, "proved": neg == 0})
+    for method in ("rump", "interval_cholesky"):
+        for sparse in (False, True):
+            if method == "interval_cholesky" and not sparse and nf > DENSE_INTERVAL_MAX_NF:
+                continue
+            pr, t = _quiet(certified_lower_bound, mid, rad, method=method, sparse=sparse)
+            label = f"{method} {'sparse' if sparse else 'dense'}"
+            row = {**base, "method": label, "t": t}
+            if isinstance(pr, Exception):
+                row["proved"] = type(pr).__name__
+            else:
+                row.update({"proved": pr.proved, "value": pr.lower_bound,
+                            "ratio": pr.lower_bound / lam if pr.proved and lam > 0 else None})
+            rows.append(row)
+    return rows
+
+
+# ------------------------------------------------------------------ stage 3
+@nb.njit(cache=True)
+def _fprime(lam, r, PA, PB):
+    Y = lam * PB + (1.0 - lam) * PA
+    G = inv_sym(Y)
+    nv = matvec(G, r)
+    m = matvec(PB - PA, nv)
+    rGr = 0.0
+    nYn = 0.0
+    for i in range(r.shape[0]):
+        rGr += r[i] * nv[i]
+        nYn += nv[i] * m[i]
+    return f_lambda_derivatives(lam, rGr, nYn, 0.0)[0]  # F' only (F'' is not used)
+
+
+@nb.njit(cache=True)
+def bisect_lambda(r, PA, PB):
+    """λ* by bisection on F'(λ) (F is concave on [0, 1]) down to 2 ulp."""
+    lo, hi = 0.0, 1.0
+    while hi - lo > 4.440892098500626e-16 * max(lo, 1.0 - hi, 1e-300):
+        mid = 0.5 * (lo + hi)
+        if mid <= lo or mid >= hi:
+            break
+        if _fprime(mid, r, PA, PB) > 0.0:
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
+
+
+@nb.njit(cache=True)
+def all_bisect(r, PA, PB):
+    out = np.empty(r.shape[0])
+    for k in range(r.shape[0]):
+        out[k] = bisect_lambda(r[k], PA[k], PB[k])
+    return out
+
+
+@nb.njit(cache=True)
+def all_newton(r, PA, PB):
+    out = np.empty(r.shape[0])
+    for k in range(r.shape[0]):
+        out[k] = pw_lambda(r[k], PA[k], PB[k], -1.0)[0]
+    return out
+
+
+def rotation(dim, phi):
+    """exp of the generator combination (2D angle; 3D Rodrigues) in numpy or mpmath."""
+    import mpmath as mp
+
+    if dim == 2:
+        c, s = mp.cos(phi[0]), mp.sin(phi[0])
+        return mp.matrix([[c, -s], [s, c]])
+    th = mp.sqrt(sum(x * x for x in phi))
+    K = mp.matrix([[0, -phi[2], phi[1]], [phi[2], 0, -phi[0]], [-phi[1], phi[0], 0]])
+    if th == 0:
+        return mp.eye(3)
+    return mp.eye(3) + (mp.sin(th) / th) * K + ((1 - mp.cos(th)) / th**2) * (K * K)
+
+
+def random_pairs(dim, count, rng):
+    """(r_B − r_A, P_A, P_B, aspect, ζ target) of random pairs; ζ targets 1e-12 … 1."""
+    from scipy.spatial.transform import Rotation
+
+    out = []
+    for q in range(count):
+        aspect = float(np.exp(rng.uniform(0.0, np.log(10.0))))
+        Ps = []
+        for _ in range(2):
+            a = np.sort(rng.uniform(1.0, aspect, dim))[::-1]
+            a[0], a[-1] = aspect, 1.0
+            if dim == 3:
+                R = Rotation.random(random_state=rng).as_matrix()
+            else:
+                t = rng.uniform(0.0, np.pi)
+                R = np.array([[np.cos(t), -np.sin(t)], [np.sin(t), np.cos(t)]])
+            Ps.append(R @ np.diag(1.0 / a**2) @ R.T)
+        PA, PB = (0.5 * (P + P.T) for P in Ps)
+        u = rng.standard_normal(dim)
+        u /= np.linalg.norm(u)
+        lam = pw_lambda(u, PA, PB, -1.0)[0]
+        G = np.linalg.inv(lam * PB + (1 - lam) * PA)
+        s0 = 1.0 / np.sqrt(lam * (1 - lam) * u @ G @ u)  # F ∝ |r|²: contact at |r| = s0
+        zt = 10.0 ** rng.uniform(-12, 0) if q % 4 else 10.0 ** rng.uniform(-12, -8)
+        out.append((s0 * np.sqrt(1.0 + zt) * u, PA, PB, aspect, zt))
+    return out
+
+
+def mp_reference(r, PA, PB, derivs, dps=50):
+    """(λ*, ζ, ∇ζ, ∇²ζ or None) at ``dps`` digits, in pw_derivatives' coordinates."""
+    import mpmath as mp
+
+    mp.mp.dps = dps
+    d = r.size
+    nr = 1 if d == 2 else 3
+    nl = d + nr
+    rm = mp.matrix([mp.mpf(float(x)) for x in r])
+    PAm, PBm = mp.matrix(PA.tolist()), mp.matrix(PB.tolist())
+
+    def F(lam, x):
+        # x = [δr_A, φ_A, δr_B, φ_B]; particles rotate as P → R P Rᵀ (exponential chart)
+        RA, RB = rotation(d, x[d:nl]), rotation(d, x[nl + d:])
+        pa, pb = RA * PAm * RA.T, RB * PBm * RB.T
+        rr = rm + mp.matrix(x[nl:nl + d]) - mp.matrix(x[:d])
+        Y = lam * pb + (1 - lam) * pa
+        return lam * (1 - lam) * (rr.T * mp.lu_solve(Y, rr))[0]
+
+    x0 = [mp.mpf(0)] * (2 * nl)
+    lam = mp.findroot(lambda t: mp.diff(lambda s: F(s, x0), t), (mp.mpf("1e-30"), 1 - mp.mpf("1e-30")),
+                      solver="anderson")
+    zeta = F(lam, x0) - 1
+    h = mp.mpf("1e-15")
+
+    def shifted(i, hi, j=None, hj=0):
+        x = list(x0)
+        x[i] += hi
+        if j is not None:
+            x[j] += hj
+        return x
+
+    grad = [(F(lam, shifted(i, h)) - F(lam, shifted(i, -h))) / (2 * h) for i in range(2 * nl)]
+    hess = None
+    if derivs:
+        nv = 2 * nl
+        Fll = mp.diff(lambda s: F(s, x0), lam, 2)
+        Fxl = [(mp.diff(lambda s: F(s, shifted(i, h)), lam) - mp.diff(lambda s: F(s, shifted(i, -h)), lam))
+               / (2 * h) for i in range(nv)]
+        hess = np.empty((nv, nv))
+        for i in range(nv):
+            for j in range(i, nv):
+                fxx = (F(lam, shifted(i, h, j, h)) - F(lam, shifted(i, h, j, -h))
+                       - F(lam, shifted(i, -h, j, h)) + F(lam, shifted(i, -h, j, -h))) / (4 * h * h)
+                hess[i, j] = hess[j, i] = float(fxx - Fxl[i] * Fxl[j] / Fll)
+    return lam, zeta, np.array([float(g) for g in grad]), hess
+
+
+def geometry_rows(count, n_hess, seed=0):
+    """Stage 3: Newton against bisection, and float ζ and derivatives against mpmath."""
+    rng = np.random.default_rng(seed)
+    rows, pair_rows = [], []
+    for dim in (2, 3):
+        pairs = random_pairs(dim, count, rng)
+        r = np.array([q[0] for q in pairs])
+        PA = np.array([q[1] for q in pairs])
+        PB = np.array([q[2] for q in pairs])
+        all_newton(r[:1], PA[:1], PB[:1])
+        all_bisect(r[:1], PA[:1], PB[:1])  # compiled before timing
+        reps = 20
+        t = time.process_time()
+        for _ in range(reps):
+            ln = all_newton(r, PA, PB)
+        tn = (time.process_time() - t) / (reps * count)
+        t = time.process_time()
+        for _ in range(reps):
+            lb = all_bisect(r, PA, PB)
+        tb = (time.process_time() - t) / (reps * count)
+        errs = {"newton": [], "bisection": [], "zeta": [], "grad": [], "hess": []}
+        for q, (rq, pa, pb, aspect, zt) in enumerate(pairs):
+            lam_mp, z_mp, g_mp, h_mp = mp_reference(rq, pa, pb, q < n_hess)
+            z, _, g, hs, _ = pw_derivatives(np.zeros(dim), pa, rq, pb, -1.0)
+            e = {"dim": dim, "aspect": aspect, "zeta": float(z_mp),
+                 "err_lam_newton": abs(float(ln[q] - lam_mp)), "err_lam_bisect": abs(float(lb[q] - lam_mp)),
+                 "err_zeta": abs(float(z - z_mp)) / (1.0 + float(z_mp)),
+                 "err_grad": float(np.abs(g - g_mp).max() / np.abs(g_mp).max())}
+            if h_mp is not None:
+                e["err_hess"] = float(np.abs(hs - h_mp).max() / np.abs(h_mp).max())
+            pair_rows.append(e)
+        mine = [e for e in pair_rows if e["dim"] == dim]
+        shape = "ellipses" if dim == 2 else "ellipsoids"
+        base = {"pairs": shape, "count": count}
+        rows.append({**base, "method": "λ* safeguarded Newton", "t_pair": tn,
+                     "max_err": max(e["err_lam_newton"] for e in mine), "of": "λ*"})
+        rows.append({**base, "method": "λ* bisection", "t_pair": tb,
+                     "max_err": max(e["err_lam_bisect"] for e in mine), "of": "λ*"})
+        rows.append({**base, "method": "ζ (pw_derivatives)", "max_err": max(e["err_zeta"] for e in mine),
+                     "of": "ζ, relative to 1 + ζ"})
+        rows.append({**base, "method": "∇ζ (pw_derivatives)", "max_err": max(e["err_grad"] for e in mine),
+                     "of": "∇ζ, relative to max |∇ζ|"})
+        hh = [e["err_hess"] for e in mine if "err_hess" in e]
+        rows.append({**base, "count": len(hh), "method": "∇²ζ (pw_derivatives)",
+                     "max_err": max(hh) if hh else None, "of": "∇²ζ, relative to max |∇²ζ|"})
+        rows.append({**base, "method": "λ* Newton vs bisection",
+                     "max_err": float(np.abs(ln - lb).max()), "of": "|λ_N − λ_B|"})
+    return rows, pair_rows
+
+
+# ------------------------------------------------------------------ charts
+def plot(srows, prows, grows, pairs, img=IMG):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import LogNorm
+
+    img.mkdir(parents=True, exist_ok=True)
+    norm = LogNorm(1, 1000)
+    out = []
+    for rows, ycol, ylabel, fname in ((srows, "rel_res", "recomputed ‖Af‖/(‖A‖‖f‖)  (‖AS‖/‖A‖)", "sva_stress.png"),
+                                      (prows, "ratio", "certified bound / float λ_min", "sva_proofs.png")):
+        fig, ax = plt.subplots(figsize=(8, 5))
+        methods = sorted({r["method"] for r in rows})
+        marks = "os^vD<>pPX*h"
+        for q, mth in enumerate(methods):
+            rs = [r for r in rows if r["method"] == mth and r.get(ycol) is not None and r["t"] > 0]
+            if not rs:
+                continue
+            sc = ax.scatter([r["t"] for r in rs], [max(r[ycol], 1e-18) for r in rs], c=[r["N"] for r in rs],
+                            cmap="viridis", norm=norm, marker=marks[q % len(marks)], label=mth, s=30)
+        ax.set_xscale("log")
+        ax.set_yscale("log" if ycol == "rel_res" else "linear")
+        ax.set_xlabel("CPU s")
+        ax.set_ylabel(ylabel)
+        ax.legend(fontsize=6)
+        fig.colorbar(sc, ax=ax, label="N (particles)")
+        fig.tight_layout()
+        fig.savefig(img / fname, dpi=100)
+        plt.close(fig)
+        out.append(img / fname)
+    fig, axs = plt.subplots(1, 2, figsize=(10, 4))
+    for ax, dim in zip(axs, (2, 3), strict=True):
+        es = [e for e in pairs if e["dim"] == dim]
+        for key, mk in (("err_lam_newton", "o"), ("err_lam_bisect", "x"), ("err_zeta", "s"), ("err_grad", "^")):
+            sc = ax.scatter([max(e["zeta"], 1e-13) for e in es], [max(e[key], 1e-20) for e in es],
+                            c=[e["aspect"] for e in es], cmap="plasma", norm=LogNorm(1, 10), marker=mk,
+                            s=10, label=key[4:])
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel("ζ (distance from touching)")
+        ax.set_ylabel("error against mpmath (50 digits)")
+        ax.set_title(("ellipses" if dim == 2 else "ellipsoids")
+                     + "; Newton {:.2g} µs, bisection {:.2g} µs per pair".format(
+                         *[1e6 * r["t_pair"] for r in grows if r.get("t_pair") and
+                           r["pairs"] == ("ellipses" if dim == 2 else "ellipsoids")]), fontsize=8)
+        ax.legend(fontsize=6)
+    fig.colorbar(sc, ax=axs, label="aspect ratio")
+    fig.savefig(img / "sva_geometry.png", dpi=100)
+    plt.close(fig)
+    out.append(img / "sva_geometry.png")
+    return out
+
+
+def main(argv=None):
+    import cvxpy
+
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--quick", action="store_true", help="scenes only, fewer geometry pairs")
+    ap.add_argument("--cache", default=CACHE)
+    ap.add_argument("--no-plot", action="store_true")
+    args = ap.parse_args(argv)
+    t0 = time.process_time()
+    installed = set(cvxpy.installed_solvers())
+    solvers = [s for s in ("clarabel", "highs", "osqp", "scs") if s.upper() in installed]
+    print(f"cvxpy {cvxpy.__version__}; LP (13) backends: {solvers}\n")
+    srows, prows = [], []
+    sysrows = systems(args.quick, args.cache)
+    # warm-up (numba compilation, cvxpy's first canonicalisation) on the first scene, discarded
+    name, n, p, c, system, _ = sysrows[0]
+    stress_rows(name, n, system.A, solvers)
+    proof_rows(name, n, p, c, system)
+    for name, n, p, c, system, tc in sysrows:
+        print(f"{name}: N = {n}, A {system.A.shape}, {c.verdict} (order {c.order}), certify {tc:.2f} s",
+              flush=True)
+        srows += stress_rows(name, n, system.A, solvers)
+        if c.verdict == "jammed" and c.self_stress is not None:
+            prows += proof_rows(name, n, p, c, system)
+    fmt = {"t": ".3g", "rel_res": ".1e", "min/max f": ".3g", "value": ".4g", "ratio": ".3g", "k": ".2g",
+           "t_pair": ".2e", "max_err": ".1e"}
+    print("\n## Stage 1: self-stress and null spaces\n")
+    print(markdown_table(srows, ["packing", "N", "M", "method", "t", "n_ss", "status", "rel_res",
+                                 "min/max f", "support_diff"], fmt))
+    print("\n## Stage 2: proofs on H_k\n")
+    print(markdown_table(prows, ["packing", "N", "N_f", "enclosed", "k", "method", "t", "proved", "value",
+                                 "ratio"], fmt))
+    grows, pairs = geometry_rows(24 if args.quick else 200, 4 if args.quick else 30)
+    print("\n## Stage 3: geometry (PW contact function) against mpmath at 50 digits\n")
+    print(markdown_table(grows, ["pairs", "count", "method", "t_pair", "of", "max_err"], fmt))
+    if not args.no_plot:
+        for path in plot(srows, prows, grows, pairs):
+            print(f"wrote {path}")
+    print(f"\n{time.process_time() - t0:.1f} CPU s in all")
+    return srows, prows, grows, pairs
+
+
+if __name__ == "__main__":
+    main()
