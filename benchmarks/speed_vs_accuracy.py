@@ -64,9 +64,9 @@ CACHE = os.path.expanduser("~/.cache/jamcert-bench/sva")
 SUPPORT_RTOL = 1e-6  # f_c > SUPPORT_RTOL·max f counts as carrying force
 MD_SET = (("disks", 100, 1e6), ("ellipses", 100, 1e6), ("spheres", 100, 1e6),
           ("ellipsoids", 100, 1e4), ("disks", 1000, 1e6), ("ellipses", 1000, 1e4))
-#: above this many contacts the first-order backends OSQP and SCS are not run in the A form
-#: (measured here: minutes at M ≈ 2000, for answers that fail the re-check anyway)
-SLOW_LP_MAX_M = 700
+#: above this many contacts OSQP is not run on LP (13) in the A form (measured here: 12 s at
+#: M = 281 and 68 s at M = 551, for answers that failed the re-check, "inaccurate")
+OSQP_MAX_M = 300
 #: dense interval Cholesky (O(N_f³) in interval arithmetic) only up to this N_f
 DENSE_INTERVAL_MAX_NF = 700
 
@@ -85,19 +85,32 @@ def _quiet(fn, *a, **kw):
 
 # ------------------------------------------------------------------ packings
 def md_packing(shape, n, pressure, cache=CACHE):
-    """An MD packing (bench_snap's generator settings) snapped to contact, cached."""
+    """(label, packing): the MD packing (bench_snap's generator settings) snapped to contact,
+    cached; when the snap refuses (hypostatic ellipses creep, docs/snap.md) the MD packing
+    with its contact list as generated (the refusal is cached too)."""
     from bench_snap import our_packing
 
+    from jamcert.errors import NotNearJammingError
     from jamcert.io import read_packing, save_packing
     from jamcert.snap import snap_to_contact
 
-    path = os.path.join(cache, f"{shape}-n{n}-p{pressure:g}-s1.snapped.json")
-    if os.path.exists(path):
-        return read_packing(path).packing
+    stem = os.path.join(cache, f"{shape}-n{n}-p{pressure:g}-s1")
+    label = f"MD {shape} p={pressure:g}"
+    if os.path.exists(stem + ".snapped.json"):
+        return label + ", snapped", read_packing(stem + ".snapped.json").packing
     os.makedirs(cache, exist_ok=True)
-    p = snap_to_contact(our_packing(cache, shape, n, pressure, 1)[0]).packing
-    save_packing(p, path)
-    return p
+    p = our_packing(cache, shape, n, pressure, 1)[0]
+    if not os.path.exists(stem + ".nosnap"):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            try:
+                q = snap_to_contact(p).packing
+                save_packing(q, stem + ".snapped.json")
+                return label + ", snapped", q
+            except NotNearJammingError as exc:
+                with open(stem + ".nosnap", "w") as fh:
+                    fh.write(str(exc))
+    return label + ", MD list (snap refused)", p
 
 
 def packings(quick, cache=CACHE):
@@ -107,7 +120,9 @@ def packings(quick, cache=CACHE):
            ("ellipsoid_among_six", 1, scenes.ellipsoid_among_six()),
            ("rectangular_lattice 6x6", 36, scenes.rectangular_lattice(6, 6, alpha=2.0))]
     if not quick:
-        out += [(f"MD {s} p={p:g}", n, md_packing(s, n, p, cache)) for s, n, p in MD_SET]
+        for shape, n, pressure in MD_SET:
+            label, p = md_packing(shape, n, pressure, cache)
+            out.append((label, n, p))
     return out
 
 
@@ -144,7 +159,8 @@ def lp13_direct_highs(A):
     lower = np.concatenate([np.full(m, -float(m)), [-float(m)]])
     upper = np.concatenate([np.full(m, float(m)), [1.0]])
     r = solve_box_lp(c, G, g, lower, upper)
-    return (None if r.x is None else r.x[:m]), r.status
+    status = r.status if r.status == "optimal" else f"{r.status} (HiGHS: {r.backend_status})"
+    return (None if r.x is None else r.x[:m]), status
 
 
 def stress_rows(name, n, A, solvers):
@@ -194,13 +210,13 @@ def stress_rows(name, n, A, solvers):
             if spec.S.size:
                 row["rel_res"] = float(np.linalg.norm(A.T @ spec.S, 2) / norm_a)
     for s in solvers:
-        if s in ("osqp", "scs") and m > SLOW_LP_MAX_M:
+        if s == "osqp" and m > OSQP_MAX_M:
             continue
         r, t = _quiet(lp.strict_self_stress, A, solver=s, find_flex=False)
         if isinstance(r, Exception):
             add(f"LP13(A) cvxpy {s}", t, status=type(r).__name__)
         else:
-            add(f"LP13(A) cvxpy {s}", t, f=r.f, status=r.status)
+            add(f"LP13(A) cvxpy {s}", t, f=r.f, status=f"{r.status}, {r.kind}" if r.kind else r.status)
     (res, t) = _quiet(lp13_direct_highs, A)
     if isinstance(res, Exception):
         add("LP13(A) HiGHS direct", t, status=type(res).__name__)
@@ -332,7 +348,7 @@ def random_pairs(dim, count, rng):
             else:
                 t = rng.uniform(0.0, np.pi)
                 R = np.array([[np.cos(t), -np.sin(t)], [np.sin(t), np.cos(t)]])
-            Ps.append(R @ np.diag(1.0 / a**2) @ R.T)
+            Ps.append(R @ np.diag(a**2) @ R.T)  # P = X⁻¹ (pw's convention)
         PA, PB = (0.5 * (P + P.T) for P in Ps)
         u = rng.standard_normal(dim)
         u /= np.linalg.norm(u)
@@ -453,19 +469,22 @@ def plot(srows, prows, grows, pairs, img=IMG):
     img.mkdir(parents=True, exist_ok=True)
     norm = LogNorm(1, 1000)
     out = []
-    for rows, ycol, ylabel, fname in ((srows, "rel_res", "recomputed ‖Af‖/(‖A‖‖f‖)  (‖AS‖/‖A‖)", "sva_stress.png"),
-                                      (prows, "ratio", "certified bound / float λ_min", "sva_proofs.png")):
+    # stage 2 on a log scale: 1 − bound/λ_min (0 is a perfect proof); a failed proof at 1
+    for q in prows:
+        if q["method"].startswith(("rump", "interval")):
+            q["shortfall"] = 1.0 - q["ratio"] if q.get("ratio") is not None else 1.0
+    for rows, ycol, ylabel, fname in (
+            (srows, "rel_res", "recomputed ‖Af‖/(‖A‖‖f‖)  (‖AS‖/‖A‖)", "sva_stress.png"),
+            (prows, "shortfall", "1 − certified bound / float λ_min  (1: not proved)", "sva_proofs.png")):
         fig, ax = plt.subplots(figsize=(8, 5))
-        methods = sorted({r["method"] for r in rows})
+        methods = sorted({r["method"] for r in rows if r.get(ycol) is not None})
         marks = "os^vD<>pPX*h"
         for q, mth in enumerate(methods):
             rs = [r for r in rows if r["method"] == mth and r.get(ycol) is not None and r["t"] > 0]
-            if not rs:
-                continue
             sc = ax.scatter([r["t"] for r in rs], [max(r[ycol], 1e-18) for r in rs], c=[r["N"] for r in rs],
                             cmap="viridis", norm=norm, marker=marks[q % len(marks)], label=mth, s=30)
         ax.set_xscale("log")
-        ax.set_yscale("log" if ycol == "rel_res" else "linear")
+        ax.set_yscale("log")
         ax.set_xlabel("CPU s")
         ax.set_ylabel(ylabel)
         ax.legend(fontsize=6)
@@ -474,7 +493,7 @@ def plot(srows, prows, grows, pairs, img=IMG):
         fig.savefig(img / fname, dpi=100)
         plt.close(fig)
         out.append(img / fname)
-    fig, axs = plt.subplots(1, 2, figsize=(10, 4))
+    fig, axs = plt.subplots(1, 2, figsize=(11, 4.2), layout="constrained")
     for ax, dim in zip(axs, (2, 3), strict=True):
         es = [e for e in pairs if e["dim"] == dim]
         for key, mk in (("err_lam_newton", "o"), ("err_lam_bisect", "x"), ("err_zeta", "s"), ("err_grad", "^")):
