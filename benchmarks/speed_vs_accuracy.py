@@ -449,12 +449,12 @@ def geometry_rows(count, n_hess, seed=0):
         rows.append({**base, "method": "ζ (pw_derivatives)", "max_err": max(e["err_zeta"] for e in mine),
                      "of": "ζ, relative to 1 + ζ"})
         rows.append({**base, "method": "∇ζ (pw_derivatives)", "max_err": max(e["err_grad"] for e in mine),
-                     "of": "∇ζ, relative to max |∇ζ|"})
+                     "of": "∇ζ, relative to ‖∇ζ‖∞"})
         hh = [e["err_hess"] for e in mine if "err_hess" in e]
         rows.append({**base, "count": len(hh), "method": "∇²ζ (pw_derivatives)",
-                     "max_err": max(hh) if hh else None, "of": "∇²ζ, relative to max |∇²ζ|"})
+                     "max_err": max(hh) if hh else None, "of": "∇²ζ, relative to max-entry of ∇²ζ"})
         rows.append({**base, "method": "λ* Newton vs bisection",
-                     "max_err": float(np.abs(ln - lb).max()), "of": "|λ_N − λ_B|"})
+                     "max_err": float(np.abs(ln - lb).max()), "of": "λ_N − λ_B (abs)"})
     return rows, pair_rows
 
 
