@@ -55,6 +55,7 @@ from jamcert.geometry.pw import f_lambda_derivatives, inv_sym, matvec, pw_deriva
 from jamcert.opt import lp
 from jamcert.opt.solve import solve_box_lp
 from jamcert.rigidity.spectral import ldl_inertia, null_spaces, sigma_max_estimate, sparse_self_stresses
+from jamcert.tolerances import RANK_RTOL, SPARSE_EIG_FLOOR
 from jamcert.verify import certified_lower_bound
 from jamcert.verify.geometry_enclosure import derivative_radii
 from jamcert.verify.matrix_enclosure import PAPER_K, enclose_stiffness_hessian, reference_stiffness
@@ -163,6 +164,24 @@ def lp13_direct_highs(A):
     return (None if r.x is None else r.x[:m]), status
 
 
+def lobpcg_stresses(A, k=10, maxiter=500):
+    """Self-stresses from LOBPCG on AᵀA/σ_max² (no preconditioner), with the zero rule of
+    `sparse_self_stresses` (σ/σ_max below its floor).  Returns (S, iterations run)."""
+    from scipy.sparse.linalg import lobpcg
+
+    AtA = (A.T @ A).tocsr()
+    m = AtA.shape[0]
+    M = AtA / sigma_max_estimate(AtA) ** 2
+    k = max(1, min(k, m // 5))  # scipy's lobpcg wants m ≥ 5k
+    X = np.random.default_rng(0).standard_normal((m, k))
+    out = lobpcg(M, X, largest=False, tol=1e-14, maxiter=maxiter, retLambdaHistory=True)
+    w, v = out[0], out[1]
+    # on tiny matrices scipy solves densely and returns no history (0 iterations)
+    iters = len(out[2]) if len(out) > 2 else 0
+    zero = np.sqrt(np.maximum(w, 0.0)) <= max(RANK_RTOL, np.sqrt(SPARSE_EIG_FLOOR))
+    return v[:, zero], iters
+
+
 def stress_rows(name, n, A, solvers):
     """Stage 1 on one rigidity matrix A (N_f × M)."""
     A = sp.csc_matrix(A)
@@ -203,6 +222,11 @@ def stress_rows(name, n, A, solvers):
         add("shift-invert AᵀA", t1, basis=spec.S, n_ss=spec.S.shape[1])
         f, t2 = _quiet(basis_lp, spec.S)
         add("shift-invert AᵀA + LP13(S)", t1 + t2, f=f, n_ss=spec.S.shape[1])
+    res, t1 = _quiet(lobpcg_stresses, A)
+    if isinstance(res, Exception):
+        add("LOBPCG AᵀA", t1, status=type(res).__name__)
+    else:
+        add("LOBPCG AᵀA", t1, basis=res[0], n_ss=res[0].shape[1], status=f"{res[1]} iterations")
     if m > nf:  # AAᵀ: floppy modes, the stresses by rank-nullity (certify's route when M > N_f)
         spec, t1 = _quiet(sparse_self_stresses, A.T.tocsc())
         if not isinstance(spec, Exception):

@@ -44,6 +44,8 @@ def test_every_self_stress_route_meets_the_stated_residual(fig5_system):
     methods = {r["method"] for r in rows}
     assert {"dense SVD", "shift-invert AᵀA", "LP13(A) cvxpy clarabel", "LP13(A) HiGHS direct"} <= methods
     for r in rows:
+        if r["method"].startswith("LOBPCG"):  # the doc holds it to no bound (1e-9 … 1e-8 on MD)
+            continue
         assert np.isfinite(r["rel_res"]) and r["rel_res"] < STRESS_REL_RES, r
         if "min/max f" in r:  # a strict stress: every contact carries force, as the SVD route's
             assert r["min/max f"] > 0.01, r
