@@ -31,7 +31,8 @@ Packings: scenes fig5, ellipse_among_four, sphere_among_four, ellipsoid_among_si
 contact) of disks and ellipses at N = 100 and 1000, spheres and ellipsoids at N = 100,
 cached in ``~/.cache/jamcert-bench/sva`` (``--cache``).  ``--quick``: the scenes only and
 fewer geometry pairs.  Usage: ``PYTHONPATH=src python3 benchmarks/speed_vs_accuracy.py
-[--quick]``; prints markdown tables and writes ``docs/img/sva_{stress,proofs,geometry}.png``.
+[--quick]``; prints markdown tables and writes ``docs/img/sva_{stress,proofs,geometry}.png``
+(with ``--quick``: ``benchmarks/out/``).
 Times are ``time.process_time`` (CPU seconds of this process, shared cores).
 """
 
@@ -421,8 +422,8 @@ def mp_reference(r, PA, PB, derivs, dps=50):
     if derivs:
         nv = 2 * nl
         Fll = mp.diff(lambda s: F(s, x0), lam, 2)
-        Fxl = [(mp.diff(lambda s: F(s, shifted(i, h)), lam) - mp.diff(lambda s: F(s, shifted(i, -h)), lam))
-               / (2 * h) for i in range(nv)]
+        Fxl = [(mp.diff(lambda s, i=i: F(s, shifted(i, h)), lam)
+                - mp.diff(lambda s, i=i: F(s, shifted(i, -h)), lam)) / (2 * h) for i in range(nv)]
         hess = np.empty((nv, nv))
         for i in range(nv):
             for j in range(i, nv):
@@ -452,8 +453,7 @@ def geometry_rows(count, n_hess, seed=0):
         for _ in range(reps):
             lb = all_bisect(r, PA, PB)
         tb = (time.process_time() - t) / (reps * count)
-        errs = {"newton": [], "bisection": [], "zeta": [], "grad": [], "hess": []}
-        for q, (rq, pa, pb, aspect, zt) in enumerate(pairs):
+        for q, (rq, pa, pb, aspect, _) in enumerate(pairs):
             lam_mp, z_mp, g_mp, h_mp = mp_reference(rq, pa, pb, q < n_hess)
             z, _, g, hs, _ = pw_derivatives(np.zeros(dim), pa, rq, pb, -1.0)
             e = {"dim": dim, "aspect": aspect, "zeta": float(z_mp),
@@ -520,7 +520,8 @@ def plot(srows, prows, grows, pairs, img=IMG):
     fig, axs = plt.subplots(1, 2, figsize=(11, 4.2), layout="constrained")
     for ax, dim in zip(axs, (2, 3), strict=True):
         es = [e for e in pairs if e["dim"] == dim]
-        for key, mk in (("err_lam_newton", "o"), ("err_lam_bisect", "x"), ("err_zeta", "s"), ("err_grad", "^")):
+        for key, mk in (("err_lam_newton", "o"), ("err_lam_bisect", "x"), ("err_zeta", "s"),
+                        ("err_grad", "^")):
             sc = ax.scatter([max(e["zeta"], 1e-13) for e in es], [max(e[key], 1e-20) for e in es],
                             c=[e["aspect"] for e in es], cmap="plasma", norm=LogNorm(1, 10), marker=mk,
                             s=10, label=key[4:])
@@ -576,7 +577,9 @@ def main(argv=None):
     print("\n## Stage 3: geometry (PW contact function) against mpmath at 50 digits\n")
     print(markdown_table(grows, ["pairs", "count", "method", "t_pair", "of", "max_err"], fmt))
     if not args.no_plot:
-        for path in plot(srows, prows, grows, pairs):
+        # --quick charts go to benchmarks/out/, never over the committed full-run ones
+        img = IMG.parent.parent / "benchmarks" / "out" if args.quick else IMG
+        for path in plot(srows, prows, grows, pairs, img):
             print(f"wrote {path}")
     print(f"\n{time.process_time() - t0:.1f} CPU s in all")
     return srows, prows, grows, pairs
