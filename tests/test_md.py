@@ -7,11 +7,13 @@ monodisperse spheres at φ_J ≈ 0.64, both isostatic (Z̄ = 2d after rattler re
 
 import numpy as np
 import pytest
+from naive import naive_min_zeta
 
 from jamcert.geometry.contacts import remove_rattlers
 from jamcert.md import MDEngine, generate_packing, network
 from jamcert.md import _kernels as K
 from jamcert.md import generate as G
+from jamcert.packing import Packing
 
 #: Energy and momentum are conserved to rounding: collisions conserve them exactly
 #: in exact arithmetic, so drift over ~1e4 collisions stays ~1e-12 relative.
@@ -344,3 +346,35 @@ def test_growth_schedule_slows_then_speeds_up_when_locked():
     ps = np.logspace(0, 12, 200)
     ks = np.array([G.growth_kappa(p) for p in ps])
     assert np.all((ks >= kf) & (ks <= k0))
+
+
+@pytest.mark.parametrize("dim,ratio", [(2, 2.0), (3, 1.5)])
+def test_stored_direction_bound_never_overlaps(dim, ratio, monkeypatch):
+    """Growth cycles of ellipses/ellipsoids with the stored-direction bound
+    (``MDEngine.dir_bound``, searches that end without a λ solve): ζ of every pair by brute
+    force (tests/naive.py) stays ≥ 0 after every cycle, the bound ends searches, and the
+    first collisions are those of the same run without it (same pairs, same impulses)."""
+    runs = {}
+    for on in (False, True):
+        monkeypatch.setattr(MDEngine, "dir_bound", on)
+        e = small_engine(dim, 4 if dim == 2 else 3, ratio=ratio, spacing=2.0 * ratio + 0.4)
+        e.logging = True
+        zmin = np.inf
+        for _ in range(6):
+            e.thermostat(1.0)
+            e.run_cycle(300, g=0.02, t_stop=1.0)
+            p = Packing(dim, e.wrapped_centers(), e.a.copy(), e.orientations, box=e.box)
+            zmin = min(zmin, naive_min_zeta(p))
+        runs[on] = (e.take_log(), dict(e.profile), zmin)
+    (li_on, lf_on), prof_on, zmin_on = runs[True]
+    (li_off, lf_off), prof_off, _ = runs[False]
+    assert zmin_on > -OVERLAP_TOL
+    assert prof_off["dir_tests"] == 0 and prof_on["dir_skips"] > 0.05 * prof_on["pair_times"]
+    assert prof_on["ca_steps"] < prof_off["ca_steps"]
+    k = 40
+    assert li_on.shape[0] >= k and li_off.shape[0] >= k
+    assert np.array_equal(np.sort(li_on[:k], axis=1), np.sort(li_off[:k], axis=1))
+    # the log holds (i, j, J, r_j − r_i) as seen by whichever of the two predicted it
+    sign = np.where(li_on[:k, 0] == li_off[:k, 0], 1.0, -1.0)
+    assert np.allclose(lf_on[:k, 0], lf_off[:k, 0], rtol=1e-6, atol=1e-9)
+    assert np.allclose(lf_on[:k, 1:], sign[:, None] * lf_off[:k, 1:], rtol=1e-6, atol=1e-9)

@@ -90,7 +90,8 @@ FP_TSTOP = 4
 FP_SKIN_MIN = 5  # smallest acceptable relative skin before a regrid is requested
 FP_MAX_EVENTS = 6  # events processed per call of `run` at most
 FP_HORIZON = 7  # ellipsoid searches look this far ahead, then schedule a re-check
-N_FPAR = 8
+FP_DIR_BOUND = 8  # 1: an ellipsoid search first tries the pair's stored direction (no λ solve)
+N_FPAR = 9
 
 # --- indices into fstate / istate ---
 FS_T = 0  # current time
@@ -119,11 +120,13 @@ IS_NHIT = 17  # of those, searches that ended in a collision time before their t
 IS_NCA_MISS = 18  # CA steps of the searches that ended without a collision time
 IS_NCA_NEAR = 19  # CA steps taken with the gap bound h below CA_NEAR_GAP * R (near contact)
 IS_NCA_FALLBACK = 20  # CA steps that used the (non-rigorous) step doubling while touching
-N_ISTATE = 21
+IS_NDIR = 21  # searches that tried the projection gap along the pair's stored direction
+IS_NDIR_SKIP = 22  # of those, searches that it ended (no contact before t_end, no λ solve)
+N_ISTATE = 23
 #: names of the profile counters, in istate order from IS_NPREDICT
 PROFILE_KEYS = ("predictions", "pair_times", "ca_steps", "heap_pushes", "heap_pops",
                 "stale_events", "heap_sifts", "rechecks", "ca_searches", "ca_hits",
-                "ca_steps_miss", "ca_steps_near", "ca_fallbacks")
+                "ca_steps_miss", "ca_steps_near", "ca_fallbacks", "dir_tests", "dir_skips")
 #: relative gap (units of the smaller bounding radius) under which a CA step counts as
 #: "near contact" in the profile counter IS_NCA_NEAR (a diagnostic, decides nothing)
 CA_NEAR_GAP = 1e-2
@@ -136,7 +139,8 @@ MDState = namedtuple(
     "MDState",
     [
         "x", "v", "q", "w", "tloc", "a", "rb", "sph", "inv_m", "inv_I", "cnt", "ttrans",
-        "box", "boxinv", "periodic", "nc", "nrho", "nb_j", "nb_img", "nb_n", "nb_lam", "ncell",
+        "box", "boxinv", "periodic", "nc", "nrho", "nb_j", "nb_img", "nb_n", "nb_lam", "nb_u",
+        "ncell",
         "head", "nxt", "prv", "cellof", "ev_t", "ev_typ", "ev_j", "ev_cj", "ev_img", "hp",
         "hpos", "fbuf", "ibuf", "fpar", "fstate", "istate",
         "log_i", "log_f", "scratch_j", "scratch_n",
@@ -599,7 +603,7 @@ def _pw_lambda3(r0, r1, r2, A, B, lam0):
 
 @_jit_inline
 def _pair_scalars3(x, v, q, w, tloc, a, g, i, j, shift, t, lam0):
-    """3D ``_pair_scalars``: ζ, dζ/dt, h, λ, n̂·v_rel and ḟ with scalars and tuples only."""
+    """3D ``_pair_scalars``: ζ, dζ/dt, h, λ, n̂·v_rel, ḟ and n̂ with scalars and tuples only."""
     scale = 1.0 + g * t
     gs = g / scale
     dti = t - tloc[i]
@@ -645,12 +649,13 @@ def _pair_scalars3(x, v, q, w, tloc, a, g, i, j, shift, t, lam0):
     if flag == 1:
         zeta = -1.0
         h = -np.inf
-    return zeta, zdot, h, lam, vu, fdot
+    return zeta, zdot, h, lam, vu, fdot, n0 / nn, n1 / nn, n2 / nn
 
 
 @_jit_inline
 def _pair_scalars(x, v, q, w, tloc, a, g, i, j, shift, t, lam0=-1.0):
-    """ζ, dζ/dt, gap lower bound h, λ, n̂·v_rel and ḟ of ``pair_eval``, without allocation.
+    """ζ, dζ/dt, gap lower bound h, λ, n̂·v_rel, ḟ and n̂ (3 numbers, 0 last in 2D) of
+    ``pair_eval``, without allocation.
 
     The conservative advancement needs only these numbers; they are computed with
     scalars (the same formulas as ``pair_eval``; 3D: ``_pair_scalars3``).  n̂ is the
@@ -719,12 +724,95 @@ def _pair_scalars(x, v, q, w, tloc, a, g, i, j, shift, t, lam0=-1.0):
     if flag == 1:
         zeta = -1.0
         h = -np.inf
-    return zeta, zdot, h, lam, vu, fdot
+    return zeta, zdot, h, lam, vu, fdot, n0 / nn, n1 / nn, 0.0
+
+
+@_jit_inline
+def _pair_frames(x, v, q, w, tloc, a, g, i, j, shift, t):
+    """r = r_j − r_i and the shape matrices X⁻¹ of i and j at time t, as 3×3 upper
+    triangles (00, 01, 02, 11, 12, 22); in 2D r₂ = 0 and the third row and column are
+    the identity's, so the 3×3 algebra is the 2×2 one."""
+    scale = 1.0 + g * t
+    dti = t - tloc[i]
+    dtj = t - tloc[j]
+    r0 = (x[j, 0] + v[j, 0] * dtj + shift[0]) - (x[i, 0] + v[i, 0] * dti)
+    r1 = (x[j, 1] + v[j, 1] * dtj + shift[1]) - (x[i, 1] + v[i, 1] * dti)
+    if x.shape[1] == 2:
+        th = q[i, 0] + w[i, 0] * dti
+        c, s = np.cos(th), np.sin(th)
+        e0 = (scale * a[i, 0]) ** 2
+        e1 = (scale * a[i, 1]) ** 2
+        A = (c * c * e0 + s * s * e1, c * s * e0 - s * c * e1, 0.0, s * s * e0 + c * c * e1,
+             0.0, 1.0)
+        th = q[j, 0] + w[j, 0] * dtj
+        c, s = np.cos(th), np.sin(th)
+        e0 = (scale * a[j, 0]) ** 2
+        e1 = (scale * a[j, 1]) ** 2
+        B = (c * c * e0 + s * s * e1, c * s * e0 - s * c * e1, 0.0, s * s * e0 + c * c * e1,
+             0.0, 1.0)
+        return r0, r1, 0.0, A, B
+    r2 = (x[j, 2] + v[j, 2] * dtj + shift[2]) - (x[i, 2] + v[i, 2] * dti)
+    qa = _orient3(q[i], w[i], dti)
+    A = _pmat3(qa[0], qa[1], qa[2], qa[3], (scale * a[i, 0]) ** 2, (scale * a[i, 1]) ** 2,
+               (scale * a[i, 2]) ** 2)
+    qb = _orient3(q[j], w[j], dtj)
+    B = _pmat3(qb[0], qb[1], qb[2], qb[3], (scale * a[j, 0]) ** 2, (scale * a[j, 1]) ** 2,
+               (scale * a[j, 2]) ** 2)
+    return r0, r1, r2, A, B
+
+
+@_jit_inline
+def _fixed_gap(x, v, q, w, tloc, a, g, i, j, shift, t, u0, u1, u2):
+    """Projection gap f(u, t) = u·r − h_i(u) − h_j(−u) along a given unit u, u·v_rel and
+    the exact rate ḟ, in closed form (no λ solve).
+
+    h_k(u) = √(uᵀ X_k⁻¹ u) (the support function of the ellipsoid X_k, Eq. 2 of the
+    paper; h(−u) = h(u)); with Ẋ⁻¹ = [ω]× X⁻¹ − X⁻¹ [ω]× + 2 (g / (1 + g t)) X⁻¹,
+    ḣ_k = ω_k·(X_k⁻¹ u × u) / h_k + (g / (1 + g t)) h_k.  For any unit u, f(u, t) is a
+    lower bound of the Euclidean distance of the pair (a separating axis), so the rate
+    bounds of ``_ellipsoid_time`` apply to it as to the PW normal's.  In 2D u₂ = 0 and
+    ω = (0, 0, ω).
+    """
+    r0, r1, r2, A, B = _pair_frames(x, v, q, w, tloc, a, g, i, j, shift, t)
+    gs = g / (1.0 + g * t)
+    pa0, pa1, pa2 = _mv3(A, u0, u1, u2)
+    pb0, pb1, pb2 = _mv3(B, u0, u1, u2)
+    ha = np.sqrt(u0 * pa0 + u1 * pa1 + u2 * pa2)
+    hb = np.sqrt(u0 * pb0 + u1 * pb1 + u2 * pb2)
+    vu = (v[j, 0] - v[i, 0]) * u0 + (v[j, 1] - v[i, 1]) * u1
+    if x.shape[1] == 2:
+        rot = (w[i, 0] * (pa0 * u1 - pa1 * u0) / ha + w[j, 0] * (pb0 * u1 - pb1 * u0) / hb)
+    else:
+        vu += (v[j, 2] - v[i, 2]) * u2
+        rot = ((w[i, 0] * (pa1 * u2 - pa2 * u1) + w[i, 1] * (pa2 * u0 - pa0 * u2)
+                + w[i, 2] * (pa0 * u1 - pa1 * u0)) / ha
+               + (w[j, 0] * (pb1 * u2 - pb2 * u1) + w[j, 1] * (pb2 * u0 - pb0 * u2)
+                  + w[j, 2] * (pb0 * u1 - pb1 * u0)) / hb)
+    f = (r0 * u0 + r1 * u1 + r2 * u2) - ha - hb
+    return f, vu, vu - rot - gs * (ha + hb)
+
+
+@_jit_inline
+def _ca_step(h, vn, fd, wb, m2):
+    """Conservative-advancement step from a projection gap h ≥ 0 along a fixed u with
+    u·v_rel = vn and rate ḟ ≥ fd: the first time the lower bound
+    max(h − (wb − vn) τ, h + fd τ − m2 τ²/2) of f(u, t + τ) can reach 0 (see
+    ``_ellipsoid_time`` for wb = W and m2 = M); inf when it never does."""
+    cs = wb - vn  # closing-rate bound of the gap along u
+    if cs <= 0.0:
+        return np.inf
+    dt = h / cs
+    if m2 > 0.0:
+        disc = np.sqrt(fd * fd + 2.0 * m2 * h)
+        dt = max(dt, (fd + disc) / m2 if fd > 0.0 else 2.0 * h / (disc - fd))
+    elif fd >= 0.0:
+        return np.inf
+    return dt
 
 
 @_jit
 def _ellipsoid_time(x, v, q, w, tloc, a, rb, sph, fpar, istate, i, j, shift, t0, t_end,
-                    lamc, kk):
+                    lamc, uc, kk):
     """First contact time in [t0, t_end) of an ellipse/ellipsoid pair; inf if none.
 
     Conservative advancement on the gap along a fixed direction.  At time t the PW
@@ -752,7 +840,12 @@ def _ellipsoid_time(x, v, q, w, tloc, a, rb, sph, fpar, istate, i, j, shift, t0,
     H'' = (u̇_bᵀ D u̇_b − (s·u̇_b)²)/H − H |u̇_b|² + s_⊥·ü_b (s_⊥ ⊥ u_b, |s_⊥| ≤ a_max −
     a_min), so |H''| ≤ |ω|² C_k, C_k = (a_max − a_min)(2 a_max + a_min)/a_min (0 for a
     sphere).  ``lamc[i, kk]`` holds the pair's last PW λ (a warm start for the λ solve,
-    which converges to ~2 ulp from any start; −1: none) and is updated.  The step is
+    which converges to ~2 ulp from any start; −1: none) and ``uc[i, kk]`` its last
+    normal n̂; both are updated.  Before any λ solve the search steps on f along that
+    stored n̂ (``_fixed_gap``: any fixed unit vector gives a rigorous lower bound, so
+    its staleness costs only tightness), when ``fpar[FP_DIR_BOUND]`` is 1: a pair that
+    cannot close along it before t_end is done without a λ solve (``IS_NDIR_SKIP``);
+    otherwise the PW search starts from the time that step reached.  The step is
     the first root of that quadratic when it is longer than
     the first-order one: for pairs that separate along n̂ it is ≈ 2 ḟ / M, and for a
     closing pair it is a Newton step on f from below, so the gap shrinks quadratically
@@ -800,12 +893,25 @@ def _ellipsoid_time(x, v, q, w, tloc, a, rb, sph, fpar, istate, i, j, shift, t0,
         return np.inf
     dt_prev = 0.0
     lam = lamc[i, kk]
+    if fpar[FP_DIR_BOUND] == 1.0 and 0.0 < lam < 1.0:
+        istate[IS_NDIR] += 1
+        f, vn, fdot = _fixed_gap(x, v, q, w, tloc, a, g, i, j, shift, t, uc[i, kk, 0],
+                                 uc[i, kk, 1], uc[i, kk, 2])
+        if f >= tol:
+            t += _ca_step(f, vn, fdot - fmargin, wb, m2)
+            if t >= t_end:
+                istate[IS_NDIR_SKIP] += 1
+                return np.inf
     istate[IS_NSEARCH] += 1
     near = CA_NEAR_GAP * min(rb[i], rb[j])
     for it in range(MAX_CA_ITER):
         istate[IS_NCA] += 1
-        zeta, zdot, h, lam, vn, fdot = _pair_scalars(x, v, q, w, tloc, a, g, i, j, shift, t, lam)
+        zeta, zdot, h, lam, vn, fdot, u0, u1, u2 = _pair_scalars(x, v, q, w, tloc, a, g, i, j,
+                                                                 shift, t, lam)
         lamc[i, kk] = lam
+        uc[i, kk, 0] = u0
+        uc[i, kk, 1] = u1
+        uc[i, kk, 2] = u2
         if h < near:
             istate[IS_NCA_NEAR] += 1
         fd = fdot - fmargin
@@ -824,15 +930,8 @@ def _ellipsoid_time(x, v, q, w, tloc, a, rb, sph, fpar, istate, i, j, shift, t0,
                 istate[IS_NCA_FALLBACK] += 1
                 dt = max(max(h, tol) / vb, 2.0 * dt_prev)
         else:
-            cs = wb - vn  # closing-rate bound of the gap along this n̂
-            if cs <= 0.0:
-                istate[IS_NCA_MISS] += it + 1
-                return np.inf
-            dt = h / cs
-            if m2 > 0.0:
-                disc = np.sqrt(fd * fd + 2.0 * m2 * h)
-                dt = max(dt, (fd + disc) / m2 if fd > 0.0 else 2.0 * h / (disc - fd))
-            elif fd >= 0.0:
+            dt = _ca_step(h, vn, fd, wb, m2)
+            if not np.isfinite(dt):
                 istate[IS_NCA_MISS] += it + 1
                 return np.inf
         dt_prev = dt
@@ -845,14 +944,15 @@ def _ellipsoid_time(x, v, q, w, tloc, a, rb, sph, fpar, istate, i, j, shift, t0,
 
 
 @_jit_inline
-def _pair_time(x, v, q, w, tloc, a, rb, sph, fpar, istate, i, j, sh, t0, t_end, lamc, kk):
+def _pair_time(x, v, q, w, tloc, a, rb, sph, fpar, istate, i, j, sh, t0, t_end, lamc, uc,
+               kk):
     istate[IS_NPAIR] += 1
     if sph[i] == 1 and sph[j] == 1:
         g = fpar[FP_G]
         sig = (a[i, 0] + a[j, 0]) * (1.0 + g * t0)
         return t0 + _sphere_pair_time(x, v, tloc, i, j, sh, t0, sig, (a[i, 0] + a[j, 0]) * g)
     return _ellipsoid_time(x, v, q, w, tloc, a, rb, sph, fpar, istate, i, j, sh, t0, t_end,
-                           lamc, kk)
+                           lamc, uc, kk)
 
 
 @_jit_inline
@@ -918,7 +1018,7 @@ def predict(S, i, skip, t0):
             capped = True
         _shift_into(sh, S.box, S.periodic, S.nb_img[i, k])
         tc = _pair_time(x, v, q, w, tloc, a, rb, sph, fpar, istate, i, j, sh, t0, t_end,
-                        S.nb_lam, k)
+                        S.nb_lam, S.nb_u, k)
         if tc < t_end:
             best = tc
             btyp = EV_COLLISION
@@ -1151,7 +1251,7 @@ def _new_neighbourhood(S, i, t):
 
 
 @_jit_inline
-def _remove_from_list(nb_j, nb_img, nb_n, nb_lam, j, i):
+def _remove_from_list(nb_j, nb_img, nb_n, nb_lam, nb_u, j, i):
     k = 0
     d = nb_img.shape[2]
     while k < nb_n[j]:
@@ -1159,6 +1259,8 @@ def _remove_from_list(nb_j, nb_img, nb_n, nb_lam, j, i):
             last = nb_n[j] - 1
             nb_j[j, k] = nb_j[j, last]
             nb_lam[j, k] = nb_lam[j, last]
+            for m in range(3):
+                nb_u[j, k, m] = nb_u[j, last, m]
             for m in range(d):
                 nb_img[j, k, m] = nb_img[j, last, m]
             nb_n[j] = last
@@ -1174,7 +1276,7 @@ def transfer(S, i, t):
     for k in range(S.nb_n[i]):
         j = S.nb_j[i, k]
         if j != i:
-            _remove_from_list(S.nb_j, S.nb_img, S.nb_n, S.nb_lam, j, i)
+            _remove_from_list(S.nb_j, S.nb_img, S.nb_n, S.nb_lam, S.nb_u, j, i)
     S.nb_n[i] = 0
     if use_grid:
         _cell_remove(S, i)
@@ -1276,37 +1378,14 @@ def _contact_geometry(x, v, q, w, tloc, a, g, i, j, shift, t, fb):
     same PW iteration), then n = Y⁻¹ r, n̂ = n/|n| and r_C = r_i + (1 − λ) X_i⁻¹ n.
     """
     d = x.shape[1]
-    zeta, zdot, h, lam, vn, fdot = _pair_scalars(x, v, q, w, tloc, a, g, i, j, shift, t, -1.0)
-    scale = 1.0 + g * t
+    zeta, zdot, h, lam, vn, fdot, _, _, _ = _pair_scalars(x, v, q, w, tloc, a, g, i, j, shift, t,
+                                                          -1.0)
     dti = t - tloc[i]
     dtj = t - tloc[j]
     for m in range(d):
         fb[BUF_XI + m] = x[i, m] + v[i, m] * dti
         fb[BUF_XJ + m] = x[j, m] + v[j, m] * dtj + shift[m]
-    r0 = fb[BUF_XJ] - fb[BUF_XI]
-    r1 = fb[BUF_XJ + 1] - fb[BUF_XI + 1]
-    if d == 2:
-        th = q[i, 0] + w[i, 0] * dti
-        c, s = np.cos(th), np.sin(th)
-        e0 = (scale * a[i, 0]) ** 2
-        e1 = (scale * a[i, 1]) ** 2
-        A = (c * c * e0 + s * s * e1, c * s * e0 - s * c * e1, 0.0, s * s * e0 + c * c * e1,
-             0.0, 1.0)
-        th = q[j, 0] + w[j, 0] * dtj
-        c, s = np.cos(th), np.sin(th)
-        e0 = (scale * a[j, 0]) ** 2
-        e1 = (scale * a[j, 1]) ** 2
-        B = (c * c * e0 + s * s * e1, c * s * e0 - s * c * e1, 0.0, s * s * e0 + c * c * e1,
-             0.0, 1.0)
-        r2 = 0.0
-    else:
-        r2 = fb[BUF_XJ + 2] - fb[BUF_XI + 2]
-        qa = _orient3(q[i], w[i], dti)
-        A = _pmat3(qa[0], qa[1], qa[2], qa[3], (scale * a[i, 0]) ** 2, (scale * a[i, 1]) ** 2,
-                   (scale * a[i, 2]) ** 2)
-        qb = _orient3(q[j], w[j], dtj)
-        B = _pmat3(qb[0], qb[1], qb[2], qb[3], (scale * a[j, 0]) ** 2, (scale * a[j, 1]) ** 2,
-                   (scale * a[j, 2]) ** 2)
+    r0, r1, r2, A, B = _pair_frames(x, v, q, w, tloc, a, g, i, j, shift, t)
     # in 2D the third row/column is the identity, so the 3×3 algebra is the 2×2 one
     G = _inv3(*_lin3(lam, A, B))
     n0, n1, n2 = _mv3(G, r0, r1, r2)

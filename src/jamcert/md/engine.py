@@ -100,6 +100,10 @@ class MDEngine:
         Relative neighbourhood skin.
     """
 
+    #: ellipsoid searches first try the projection gap along the pair's last normal (no
+    #: λ solve, ``_kernels.FP_DIR_BOUND``); set False (class-wide) only to measure it
+    dir_bound = True
+
     def __init__(self, dim, centers, semiaxes, orientations, box=None, frozen=None,
                  velocities=None, omegas=None, mass=1.0, skin=DEFAULT_SKIN):
         d = int(dim)
@@ -281,6 +285,7 @@ class MDEngine:
         fpar[K.FP_SKIN_MIN] = SKIN_MIN
         fpar[K.FP_MAX_EVENTS] = self.max_events
         fpar[K.FP_HORIZON] = self.horizon
+        fpar[K.FP_DIR_BOUND] = 1.0 if self.dir_bound else 0.0
         istate = np.zeros(K.N_ISTATE, dtype=np.int64)
         istate[K.IS_LOG_ON] = 1 if self.logging else 0
         S = K.MDState(
@@ -291,6 +296,7 @@ class MDEngine:
             nb_j=np.zeros((n, self.nb_cap), dtype=np.int64),
             nb_img=np.zeros((n, self.nb_cap, d), dtype=np.int64),
             nb_n=np.zeros(n, dtype=np.int64), nb_lam=np.full((n, self.nb_cap), -1.0),
+            nb_u=np.zeros((n, self.nb_cap, 3)),
             ncell=ncell,
             head=np.full(int(np.prod(ncell)), -1, dtype=np.int64),
             nxt=np.full(n, -1, dtype=np.int64), prv=np.full(n, -1, dtype=np.int64),
