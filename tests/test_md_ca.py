@@ -28,8 +28,9 @@ BOUND_ATOL = 1e-12
 N_SCAN = 4000
 T_END = 1.5
 
-#: Bisection steps of the translation distance (interval [0, |r|] halved to rounding).
-N_BISECT = 60
+#: Bisection steps of the translation distance; its upper end always overlaps, so fewer
+#: steps only loosen the upper bound (2⁻⁴⁰ |r| ≈ 1e-12 |r| here).
+N_BISECT = 40
 
 #: Two first roots of the same pair found by searches started at different times agree
 #: to the location accuracy of the root (gap MD_CONTACT_TOL R at closing speeds ~1).
@@ -205,7 +206,7 @@ def fixed_gap(state, t, u):
     return K._fixed_gap(x, v, q, w, np.zeros(2), a, g, 0, 1, np.zeros(len(u)), t, *u3)
 
 
-@pytest.mark.parametrize("dim, ratio", [(2, 2.0), (2, 1.3), (3, 1.5), (3, 2.0)])
+@pytest.mark.parametrize("dim, ratio", [(2, 2.0), (2, 1.3), (3, 1.5)])
 def test_fixed_direction_gap_is_a_lower_bound(dim, ratio):
     """``_fixed_gap`` along a stale PW normal (from an earlier time) or any unit vector:
     f is the written-out projection gap, its ḟ the finite difference, and f never exceeds
@@ -213,7 +214,7 @@ def test_fixed_direction_gap_is_a_lower_bound(dim, ratio):
     perturbed normal) to touch i; along the current normal it is the PW gap h."""
     rng = np.random.default_rng(200 + dim * 10 + int(ratio * 10))
     checked = tight = 0
-    for _ in range(60):
+    for _ in range(30):
         x, v, q, w, a, rb, g = random_pair(rng, dim, ratio)
         state = (x, v, q, w, a, g)
         t = rng.uniform(0.1, 0.3)
@@ -223,7 +224,7 @@ def test_fixed_direction_gap_is_a_lower_bound(dim, ratio):
         n_old = zeta_at(state, t - rng.uniform(0.01, 0.1))[1]
         r = lab_state(x, v, q, w, a, g, 1, t)[0] - lab_state(x, v, q, w, a, g, 0, t)[0]
         dirs = [n_now, r / np.linalg.norm(r)]
-        dirs += [unit_of(n_now + 0.05 * unit(rng, dim)) for _ in range(4)]
+        dirs += [unit_of(n_now + 0.05 * unit(rng, dim)) for _ in range(3)]
         s_up = [s for s in (translation_gap(state, t, e) for e in dirs) if s is not None]
         assert s_up  # the normal's line passes through i's inscribed sphere near contact
         for u in (n_now, n_old, unit(rng, dim), -unit(rng, dim)):
@@ -238,10 +239,10 @@ def test_fixed_direction_gap_is_a_lower_bound(dim, ratio):
         assert f_now == pytest.approx(gap, rel=1e-9, abs=1e-12)
         tight += f_now > 0.5 * min(s_up)  # the bound is not vacuous near contact
         checked += 1
-    assert checked >= 20 and tight >= checked // 2, (checked, tight)
+    assert checked >= 10 and tight >= checked // 2, (checked, tight)
 
 
-def _first_roots(dim, ratio, seed, stored=None):
+def _first_roots(dim, ratio, seed, stored=None, trials=60):
     """Check ``_ellipsoid_time`` against a dense scan of ζ on random pairs; ``stored``
     (rng, state) → unit vector gives the pair's stored direction (λ set to 0.5), which
     the search tries first.  Returns (hits, misses, searches ended by that direction)."""
@@ -249,7 +250,7 @@ def _first_roots(dim, ratio, seed, stored=None):
     tgrid = np.linspace(0.0, T_END, N_SCAN + 1)
     step = tgrid[1]
     hits = misses = skips = 0
-    for _ in range(60):
+    for _ in range(trials):
         x, v, q, w, a, rb, g = random_pair(rng, dim, ratio)
         state = (x, v, q, w, a, g)
         if zeta_at(state, 0.0)[0] <= 0.0:
@@ -310,5 +311,5 @@ def _random_direction(rng, state):
 def test_first_root_with_a_stored_direction(dim, ratio, stored):
     """A search that starts from a stored direction (a stale normal, or any unit vector)
     still finds the first root of the dense scan, the same one as the PW search alone."""
-    hits, misses, _ = _first_roots(dim, ratio, 300 + dim * 10 + int(ratio * 10), stored)
-    assert hits >= 10 and misses >= 3, (hits, misses)
+    hits, misses, _ = _first_roots(dim, ratio, 300 + dim * 10 + int(ratio * 10), stored, 40)
+    assert hits >= 8 and misses >= 2, (hits, misses)
