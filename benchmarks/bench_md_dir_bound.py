@@ -14,6 +14,11 @@ Run:  PYTHONPATH=src python3 benchmarks/bench_md_dir_bound.py [--cases ellipses 
 
 Timings are CPU time (``time.process_time``) of ``generate_packing`` with its
 measurement run (20 N collisions at fixed density), after a JIT warm-up in each child.
+
+``--micro`` first prints the CPU cost of one PW evaluation (``_pair_scalars``: λ solve,
+ζ, ḟ; cold λ and warm from the previous one) and of one stored-direction test
+(``_fixed_gap``) in a compiled loop over random near-contact pairs, to split the time
+per collision into its PW part and the rest.
 """
 
 import argparse
@@ -49,6 +54,66 @@ def run_one(case, n, pressure, seed, on):
     return row
 
 
+def micro(reps=200):
+    """CPU ns per call of ``_pair_scalars`` (cold and warm λ) and ``_fixed_gap``."""
+    import numba as nb
+    import numpy as np
+
+    from jamcert.md import _kernels as K
+
+    @nb.njit(cache=True)
+    def loop(x, v, q, w, a, lam, u, reps, kind):
+        n = x.shape[0] // 2
+        tloc = np.zeros(x.shape[0])
+        sh = np.zeros(x.shape[1])
+        acc = 0.0
+        for _ in range(reps):
+            for p in range(n):
+                if kind == 2:
+                    acc += K._fixed_gap(x, v, q, w, tloc, a, 0.0, 2 * p, 2 * p + 1, sh, 0.0,
+                                        u[p, 0], u[p, 1], u[p, 2])[0]
+                else:
+                    r = K._pair_scalars(x, v, q, w, tloc, a, 0.0, 2 * p, 2 * p + 1, sh, 0.0,
+                                        lam[p] if kind == 1 else -1.0)
+                    acc += r[2]
+        return acc
+
+    out = {}
+    rng = np.random.default_rng(0)
+    for dim in (2, 3):
+        n = 1000
+        one = np.array([2.0, 1.0]) if dim == 2 else np.array([1.5, 1.22, 1.0])
+        a = np.tile(one, (2 * n, 1))
+        x = np.zeros((2 * n, dim))
+        dirn = rng.normal(size=(n, dim))
+        dirn /= np.linalg.norm(dirn, axis=1)[:, None]
+        x[1::2] = dirn * 2 * one.max() * rng.uniform(0.6, 1.0, (n, 1))
+        v = rng.normal(size=(2 * n, dim))
+        if dim == 2:
+            q = rng.uniform(-np.pi, np.pi, (2 * n, 1))
+            w = rng.normal(size=(2 * n, 1))
+        else:
+            q = rng.normal(size=(2 * n, 4))
+            q /= np.linalg.norm(q, axis=1)[:, None]
+            w = rng.normal(size=(2 * n, 3))
+        lam = np.full(n, -1.0)
+        u = np.zeros((n, 3))
+        for p in range(n):
+            r = K._pair_scalars(x, v, q, w, np.zeros(2 * n), a, 0.0, 2 * p, 2 * p + 1,
+                                np.zeros(dim), 0.0, -1.0)
+            lam[p] = r[3]
+            u[p] = r[6:9]
+        for kind, name in ((0, "PW, cold λ"), (1, "PW, warm λ"), (2, "stored direction")):
+            loop(x, v, q, w, a, lam, u, 1, kind)
+            c0 = time.process_time()
+            loop(x, v, q, w, a, lam, u, reps, kind)
+            out[(dim, name)] = 1e9 * (time.process_time() - c0) / (reps * n)
+    print("| d | call | CPU ns |\n|---|---|---|")
+    for (dim, name), ns in out.items():
+        print(f"| {dim} | {name} | {ns:.0f} |")
+    print(flush=True)
+
+
 def run_child(case, n, pressure, seed, on):
     out = subprocess.run([sys.executable, __file__, "--child", case, str(n), repr(pressure),
                           str(seed), "1" if on else "0"], env=dict(os.environ),
@@ -66,7 +131,10 @@ def main():
     ap.add_argument("--n", type=int, nargs="+", default=[150, 1000])
     ap.add_argument("--pressure", type=float, default=1e4)
     ap.add_argument("--seeds", type=int, nargs="+", default=[1])
+    ap.add_argument("--micro", action="store_true", help="print the per-call costs first")
     args = ap.parse_args()
+    if args.micro:
+        micro()
     print(f"compression to p = {args.pressure:g} + 20 N collisions at fixed density; "
           "CPU time; counters per collision\n")
     print("| shape | N | seed | bound | collisions | CPU µs | collisions/CPU s | "
