@@ -29,7 +29,8 @@ Model (Donev, Torquato & Stillinger, J. Comput. Phys. 202, 737 (2005), simplifie
   by conservative advancement on a rigorous lower bound of the Euclidean gap
   (h = (r·n̂)(1 − 1/μ), the projection gap on the normal n̂ of the separating plane of
   the μ-scaled pair), kept along that fixed n̂ by first- and second-order bounds of its
-  rate (``_ellipsoid_time``).
+  rate (``_ellipsoid_time``); a search first tries the same bound along the pair's
+  normal of its previous search (``nb_u``, closed form, no λ solve: ``_fixed_gap``).
 """
 
 from collections import namedtuple
