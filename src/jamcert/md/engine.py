@@ -101,8 +101,11 @@ class MDEngine:
     """
 
     #: ellipsoid searches first try the projection gap along the pair's last normal (no
-    #: λ solve, ``_kernels.FP_DIR_BOUND``); set False (class-wide) only to measure it
-    dir_bound = True
+    #: λ solve, ``_kernels.FP_DIR_BOUND``; 15–32 % less CPU per collision, docs/md.md).
+    #: Off by default for now: it changes trajectories in the last bits, and two snap
+    #: tests built on one MD ellipse packing (seed 1) fail on the packing it makes; they
+    #: must stop depending on one trajectory first (off, the kernels are bit-identical)
+    dir_bound = False
 
     def __init__(self, dim, centers, semiaxes, orientations, box=None, frozen=None,
                  velocities=None, omegas=None, mass=1.0, skin=DEFAULT_SKIN):
