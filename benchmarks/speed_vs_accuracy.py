@@ -86,7 +86,7 @@ def _quiet(fn, *a, **kw):
 
 
 # ------------------------------------------------------------------ packings
-def md_packing(shape, n, pressure, cache=CACHE):
+def md_packing(shape, n, pressure, cache=CACHE, seed=1):
     """(label, packing): the MD packing (bench_snap's generator settings) snapped to contact,
     cached; when the snap refuses (hypostatic ellipses creep, docs/snap.md) the MD packing
     with its contact list as generated (the refusal is cached too)."""
@@ -96,12 +96,12 @@ def md_packing(shape, n, pressure, cache=CACHE):
     from jamcert.io import read_packing, save_packing
     from jamcert.snap import snap_to_contact
 
-    stem = os.path.join(cache, f"{shape}-n{n}-p{pressure:g}-s1")
+    stem = os.path.join(cache, f"{shape}-n{n}-p{pressure:g}-s{seed}")
     label = f"MD {shape} p={pressure:g}"
     if os.path.exists(stem + ".snapped.json"):
         return label + ", snapped", read_packing(stem + ".snapped.json").packing
     os.makedirs(cache, exist_ok=True)
-    p = our_packing(cache, shape, n, pressure, 1)[0]
+    p = our_packing(cache, shape, n, pressure, seed)[0]
     if not os.path.exists(stem + ".nosnap"):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")

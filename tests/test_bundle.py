@@ -231,7 +231,8 @@ def test_every_bundle_candidate_failing_is_inconclusive_with_numbers(monkeypatch
     _force_bundle(monkeypatch, sparse=True)
     monkeypatch.setattr(second_order, "find_witness",
                         lambda *a, **k: (None, {"ok": False, "message": "forced failure"}))
-    cert = _quiet(certify, periodic_rectangular_lattice(6, 6))
+    # the sparse route alone: "auto" would hand this inconclusive to the dense SDP
+    cert = _quiet(certify, periodic_rectangular_lattice(6, 6), method="sparse")
     assert (cert.verdict, cert.order) == ("inconclusive", 2), cert.reason
     assert "bundle method" in cert.reason and "candidate flexes" in cert.reason
     tries = cert.checks["flex_search"]["tries"]

@@ -57,7 +57,8 @@ def options(name):
 def certify_value(action, tmp):
     return {
         "output": [tmp / "cert.json"], "contact_tol": [1e-9], "gap_tol": [1e-12],
-        "rank_rtol": [1e-9], "solver": ["highs"], "snapped_output": [tmp / "snapped.json"],
+        "rank_rtol": [1e-9], "solver": ["highs"], "method": ["sparse"],
+        "snapped_output": [tmp / "snapped.json"],
         "plot": [tmp / "fig.png"], "format_in": ["json"], "frame": [0], "dim": [2],
         "jobs": [2], "frames": ["all"], "results": [tmp / "rows.jsonl"], "scheduler": ["tcp://127.0.0.1:1"],
     }.get(action.dest, [])
@@ -278,7 +279,12 @@ def test_lp_only_solver_on_an_sdp_scene(solver, capsys):
     rc, out, _ = run(["certify", "--scene", "rectangular_lattice", "--solver", solver, "--json"], capsys)
     cert = json.loads(out)
     assert rc == 0 and cert["verdict"] == SCENES["rectangular_lattice"].verdict
-    assert cert["checks"]["route"] == {"lp": solver, "sdp": "clarabel"}
+    route = cert["checks"]["route"]
+    assert route["sdp"] == "clarabel" and route["second_order"] == "pre-stress SDP, clarabel"
+    # LP (13) ran on the backend asked for, or on the next one after a logged fallback
+    lp13 = [f for f in route["fallbacks"] if f["stage"] == "lp13"]
+    assert route["lp"] == (lp13[-1]["then"] if lp13 else solver)
+    assert not lp13 or lp13[0]["tried"] == solver
 
 
 def test_keep_rattlers_on_a_packing_with_rattlers(capsys):

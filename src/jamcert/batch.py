@@ -42,7 +42,7 @@ ROW_VERSION = 1
 #: The options of `jamcert.certify` a batch passes on, and with them the ones that choose
 #: how a file is read or moved first: all of them can change a verdict, so all are in the key.
 CERTIFY_OPTIONS = ("contact_tol", "gap_tol", "solver", "rigorous", "keep_rattlers", "rank_rtol",
-                   "trust_contacts")
+                   "trust_contacts", "method")
 
 #: The variables that size the BLAS/OpenMP thread pools, set to 1 in every worker.
 THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
@@ -829,7 +829,8 @@ def run_batch(args) -> int:
             scheduler=args.scheduler, snap=args.snap, progress=not args.no_progress,
             contact_tol=DEFAULT_CONTACT_TOL if args.contact_tol is None else args.contact_tol,
             gap_tol=args.gap_tol, solver=args.solver, rigorous=args.rigorous,
-            keep_rattlers=args.keep_rattlers, rank_rtol=args.rank_rtol, trust_contacts=args.trust_contacts)
+            keep_rattlers=args.keep_rattlers, rank_rtol=args.rank_rtol, trust_contacts=args.trust_contacts,
+            method=args.method)
     except BatchInterrupted as exc:
         kept = (f"; the finished rows are in {args.results}, and the same command resumes"
                 if args.results else "")

@@ -30,6 +30,7 @@ import warnings
 from .errors import InvalidPackingError, JamcertError, MissingExtraError
 from .opt.solve import LP_SOLVERS as SOLVERS
 from .opt.solve import SDP_SOLVERS
+from .pipeline.routes import METHODS
 
 EXIT_OK, EXIT_INTERNAL, EXIT_INPUT, EXIT_INTERRUPTED, EXIT_BROKEN_PIPE = 0, 1, 2, 130, 141
 FIGURE_EXTS = (".png", ".pdf", ".svg", ".eps", ".ps", ".jpg", ".jpeg", ".tif", ".tiff", ".webp")
@@ -85,6 +86,10 @@ def build_parser():
     c.add_argument("--solver", choices=SOLVERS, default="clarabel",
                    help=f"LP backend; the pre-stress SDP uses it if it solves SDPs "
                         f"({', '.join(SDP_SOLVERS)}), else clarabel (recorded in checks.route)")
+    c.add_argument("--method", choices=METHODS, default="auto",
+                   help="the route: dense (SVD, H_V, pre-stress SDP), sparse (shift-invert, H_k, "
+                        "bundle method) or auto (default: measured rules with fallbacks, "
+                        "docs/auto.md; checks.route records what ran)")
     c.add_argument("--rigorous", action="store_true",
                    help="attempt a rigorous positive-definiteness proof for 'jammed'")
     c.add_argument("--keep-rattlers", action="store_true", help="do not exclude rattlers")
@@ -372,7 +377,7 @@ def _cmd_certify(args):
     cert, snap, packing = certify_packing(
         packing, snap=args.snap, contact_tol=tol, gap_tol=args.gap_tol, solver=args.solver,
         rigorous=args.rigorous, keep_rattlers=args.keep_rattlers, rank_rtol=args.rank_rtol,
-        trust_contacts=args.trust_contacts)
+        trust_contacts=args.trust_contacts, method=args.method)
     if args.snapped_output and snap["ok"]:
         from .io import write_packing
 

@@ -192,10 +192,14 @@ STRESS_SIGN_RTOL = 1e-8
 #: triangular 32x32 lattice (1026 stresses) took 98 s that way.
 LP13_BASIS_MAX = 64
 
-#: Above this N_f the null spaces are counted by the sparse route first (a dense SVD of
-#: the 32x32 triangular lattice, N_f = 2046, took 16 s, the sparse route 0.3 s); the dense
-#: SVD is still used up to DENSE_DOF_LIMIT when H_V or the SDP needs the floppy basis.
-SPARSE_FIRST_DOF = 1000
+#: Above this N_f the null spaces are counted by the sparse route first; the dense SVD is
+#: still used up to DENSE_DOF_LIMIT when H_V or the SDP needs the floppy basis, and when
+#: the sparse route is inconclusive.  Measured in one run (benchmarks/bench_auto.py, one
+#: BLAS thread, docs/auto.md): whole certificates dense/sparse ≈ 1.0 at N_f = 184–298,
+#: 1.3 at 597, 2.3–2.9 at 870–898 (MD spheres, ellipses), 14–18 at 1900 (MD disks).
+#: It was 1000 (the 32x32 triangular lattice, N_f = 2046: 16 s dense, 0.3 s sparse) until
+#: the held-out set showed auto 2.3–2.9x slower than the sparse route at N_f ≈ 900.
+SPARSE_FIRST_DOF = 500
 
 #: Largest N_f for which the dense SVD route is used (SVD of 5000 × 5000 ≈ 30 s here).
 DENSE_DOF_LIMIT = 5000

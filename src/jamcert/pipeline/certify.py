@@ -54,6 +54,7 @@ from .first_order import (
 )
 from .margins import BELOW, side
 from .rigorous import attach_proof
+from .routes import check_dense_size, check_method, dense_would_repeat, lp_solvers, route_record
 from .second_order import hk_test, hv_test
 from .stages import (
     Backbone,
@@ -79,6 +80,7 @@ def certify(
     rank_rtol: float | None = None,
     k: float | None = None,
     trust_contacts: bool = False,
+    method: str = "auto",
 ) -> Certificate:
     """Certify whether ``packing`` is jammed (Section V.C of Donev et al. 2007).
 
@@ -110,11 +112,19 @@ def certify(
         ``checks.unlisted_touching``), a ``not_jammed`` answer becomes ``inconclusive``
         (the motion may run into the missing contacts) unless this is True.  ``jammed``
         stands either way: more constraints cannot unjam.
+    method : {"auto", "dense", "sparse"}
+        The route (`jamcert.pipeline.routes`): "dense" (SVD, H_V, pre-stress SDP; N_f ≤
+        DENSE_DOF_LIMIT), "sparse" (shift-invert, H_k, bundle method), or "auto" (default):
+        the measured rules of docs/auto.md, falling back to the next LP backend or to the
+        dense route when a route fails.  ``checks.route`` records what ran and every
+        fallback.
 
     Returns
     -------
     Certificate
     """
+    check_method(method)
+    solvers = lp_solvers(method, solver)
     clock = Stopwatch()
     if contacts is not None:
         packing = packing.replace(contacts=contacts)
@@ -140,7 +150,7 @@ def certify(
     backbone = make_backbone(packing, net, rattlers, keep)
     for restart in range(MAX_RATTLER_RESTARTS + 1):
         analysis = analyse(backbone, solver=solver, rank_rtol=rank_rtol, rigorous=rigorous, k=k,
-                           clock=clock, proof_packing=exact)
+                           clock=clock, proof_packing=exact, method=method, solvers=solvers)
         checks.update(analysis.outcome.checks)
         if analysis.idle is None or restart == MAX_RATTLER_RESTARTS:
             break
@@ -148,7 +158,7 @@ def certify(
         backbone = drop_idle(packing, backbone, analysis.idle)
     outcome = network_caveats(analysis.outcome, checks, contact_tol, trust_contacts)
     outcome = shape_caveats(outcome, checks, packing, merged, analysis.backbone)
-    return _certificate(replace(analysis, outcome=outcome), checks, clock.timings, unit)
+    return _certificate(replace(analysis, outcome=outcome), checks, clock, unit, method)
 
 
 def _pair_list(d, k):
@@ -325,13 +335,32 @@ class Analysis:
     idle: np.ndarray | None = None
 
 
-def analyse(backbone: Backbone, *, solver, rank_rtol, rigorous, k, clock, proof_packing=None) -> Analysis:
+def analyse(backbone: Backbone, *, solver, rank_rtol, rigorous, k, clock, proof_packing=None,
+            method="auto", solvers=None) -> Analysis:
     """Section V.C on one backbone: null spaces, self-stress, first or second order, proof.
 
-    Parameters are those of `certify`; ``clock`` collects the timings; ``proof_packing``
-    (see `exact_copy`) is the geometry the proof encloses when the backbone's is a rounded
-    rescaling of the stored one.
+    Parameters are those of `certify`; ``clock`` collects the timings and fallbacks;
+    ``proof_packing`` (see `exact_copy`) is the geometry the proof encloses when the
+    backbone's is a rounded rescaling of the stored one; ``solvers`` are the LP backends to
+    try in turn (`routes.lp_solvers`).  With ``method="auto"``, an ``inconclusive`` of the
+    sparse route is re-analysed on the dense route when N_f ≤ DENSE_DOF_LIMIT (`routes`).
     """
+    first = analyse_on(backbone, solver=solver, rank_rtol=rank_rtol, rigorous=rigorous, k=k,
+                       clock=clock, proof_packing=proof_packing, method=method, solvers=solvers)
+    nulls, system = first.nulls, first.system
+    if (method != "auto" or first.outcome.verdict != "inconclusive" or first.idle is not None
+            or nulls is None or nulls.V is not None or system is None
+            or system.A.shape[0] > DENSE_DOF_LIMIT or dense_would_repeat(first.outcome.checks)):
+        return first
+    clock.fell_back("second_order" if nulls.complete else "null_spaces", "sparse", "dense",
+                    first.outcome.reason)
+    return analyse_on(backbone, solver=solver, rank_rtol=rank_rtol, rigorous=rigorous, k=k,
+                      clock=clock, proof_packing=proof_packing, method="dense", solvers=solvers)
+
+
+def analyse_on(backbone: Backbone, *, solver, rank_rtol, rigorous, k, clock, proof_packing, method,
+               solvers) -> Analysis:
+    """`analyse` on one route (``method``), without the fallback to the dense route."""
     if not backbone.mobile:
         if not backbone.rattlers.any():
             return Analysis(backbone, Outcome("jammed", 1, "numerical",
@@ -343,21 +372,22 @@ def analyse(backbone: Backbone, *, solver, rank_rtol, rigorous, k, clock, proof_
     with clock("assembly"):
         system = assemble(backbone.packing, backbone.contacts, backbone.dof)
     nf, m = system.A.shape
+    check_dense_size(method, nf)
     if m == 0:
         nulls = NullSpaceResult(0, nf)
         return Analysis(backbone, first_order_flex(backbone, system, "no contacts", solver=solver,
-                                                   clock=clock), system, nulls)
+                                                   clock=clock, solvers=solvers), system, nulls)
     with clock("null_spaces"):
         # the module's globals, read at call time: tests force the sparse route through them
         nulls = find_null_spaces(system, rank_rtol=rank_rtol, sparse_first_dof=SPARSE_FIRST_DOF,
-                                 dense_dof_limit=DENSE_DOF_LIMIT)
+                                 dense_dof_limit=DENSE_DOF_LIMIT, method=method, clock=clock)
     if isinstance(nulls, Outcome):
         return Analysis(backbone, nulls, system)
     if not nulls.complete:
         return Analysis(backbone, inconclusive(1, "every computed eigenvalue of A^T A is zero: the "
                                                   "self-stress space is larger than the sparse route "
                                                   "resolves", nulls.checks), system, nulls)
-    stress = find_self_stress(backbone, system, nulls, solver=solver, clock=clock)
+    stress = find_self_stress(backbone, system, nulls, solver=solver, clock=clock, solvers=solvers)
     if isinstance(stress, Outcome):
         return Analysis(backbone, preceded_by(nulls.checks, stress), system, nulls)
     checks = {**nulls.checks, **stress.checks}
@@ -371,8 +401,11 @@ def analyse(backbone: Backbone, *, solver, rank_rtol, rigorous, k, clock, proof_
         outcome = Outcome("jammed", 1, "numerical", "a strict self-stress exists and A has full row "
                           "rank (no floppy modes)", f=f, checks=checks)
     else:
-        second = hk_test if nulls.V is None else hv_test
-        outcome = preceded_by(checks, second(backbone, system, nulls, f, solver=solver, clock=clock))
+        if nulls.V is None:
+            second = hk_test(backbone, system, nulls, f, solver=solver, clock=clock)
+        else:
+            second = hv_test(backbone, system, nulls, f, solver=solver, clock=clock, method=method)
+        outcome = preceded_by(checks, second)
     # the auto rank rule counted singular values above the fixed floor as zero (or ones within
     # the decision band below it): the jamming test then ran on an approximate self-stress,
     # i.e. on a nearby network (docs/stability.md, "Conditioning")
@@ -384,7 +417,8 @@ def analyse(backbone: Backbone, *, solver, rank_rtol, rigorous, k, clock, proof_
                    and side(equilibrium_defect(system.A, f if outcome.f is None else outcome.f),
                             RANK_RTOL) != BELOW)
     if approximate:
-        alt = analyse(backbone, solver=solver, rank_rtol=RANK_RTOL, rigorous=False, k=k, clock=clock)
+        alt = analyse(backbone, solver=solver, rank_rtol=RANK_RTOL, rigorous=False, k=k, clock=clock,
+                      method=method, solvers=solvers)
         if alt.outcome.verdict == "not_jammed" and alt.outcome.evidence == "witness":
             return replace(alt, outcome=refuted_by_motion(alt.outcome, nulls.zero_rtol))
         outcome = replace(outcome, checks={**outcome.checks, "approximate_stress": {
@@ -455,12 +489,14 @@ def _in_user_units(motion, dim, unit):
     return out
 
 
-def _certificate(analysis: Analysis, checks, timings, unit) -> Certificate:
+def _certificate(analysis: Analysis, checks, clock, unit, method) -> Certificate:
     bb, out, nulls = analysis.backbone, analysis.outcome, analysis.nulls
     sub = bb.contacts
     rigorous = out.rigorous
     if rigorous is None:
         rigorous = {"attempted": False, "message": "no proof attempted"}
+    checks["route"] = route_record(method, checks, rigorous, clock.fallbacks)
+    timings = clock.timings
     return Certificate(
         verdict=out.verdict, order=out.order, evidence=out.evidence, reason=out.reason,
         n_particles=int((~bb.rattlers).sum()), n_dof=int(bb.dof.n_dof), n_contacts=int(sub.m),

@@ -30,7 +30,8 @@ from .stages import Backbone, NullSpaceResult, Outcome, SelfStress, inconclusive
 from .witness import find_witness
 
 
-def find_null_spaces(system, *, rank_rtol, sparse_first_dof, dense_dof_limit):
+def find_null_spaces(system, *, rank_rtol, sparse_first_dof, dense_dof_limit, method="auto",
+                     clock=None):
     """Self-stresses (null space of A) and floppy modes (null space of Aᵀ), Section VI.B.
 
     Above ``sparse_first_dof`` DOFs the smaller null space is computed by shift-invert and
@@ -46,6 +47,10 @@ def find_null_spaces(system, *, rank_rtol, sparse_first_dof, dense_dof_limit):
     sparse_first_dof, dense_dof_limit : int
         `tolerances.SPARSE_FIRST_DOF` and `tolerances.DENSE_DOF_LIMIT` (arguments so that
         a test can force the sparse route).
+    method : {"auto", "dense", "sparse"}
+        `routes.METHODS`: "dense" is the SVD at any size, "sparse" shift-invert at any
+        size (and no floppy basis), "auto" the rule above, and the dense SVD when the
+        sparse one resolves no non-zero eigenvalue (logged on ``clock``, a `Stopwatch`).
 
     Returns
     -------
@@ -54,7 +59,7 @@ def find_null_spaces(system, *, rank_rtol, sparse_first_dof, dense_dof_limit):
     """
     A = system.A
     nf, m = A.shape
-    sparse_first = nf > sparse_first_dof
+    sparse_first = method == "sparse" or (method == "auto" and nf > sparse_first_dof)
     if sparse_first:
         if m <= nf:
             spec = sparse_self_stresses(A, rank_rtol=rank_rtol)
@@ -76,7 +81,14 @@ def find_null_spaces(system, *, rank_rtol, sparse_first_dof, dense_dof_limit):
                                  zero_rtol=spec.zero_rtol, complete=spec.complete)
         # several stresses and floppy modes need V for H_V and the SDP: dense if affordable
         # and the SDP is the faster method (beyond, the bundle method needs no V)
-        sparse_first = not (n_ss > 1 and 0 < n_fl <= PRESTRESS_SDP_MAX_FLOPPY and nf <= dense_dof_limit)
+        sparse_first = method == "sparse" or not (n_ss > 1 and 0 < n_fl <= PRESTRESS_SDP_MAX_FLOPPY
+                                                  and nf <= dense_dof_limit)
+        if method == "auto" and not spec.complete and nf <= dense_dof_limit:
+            sparse_first = False
+            if clock is not None:
+                clock.fell_back("null_spaces", "sparse", "dense", f"every computed eigenvalue of "
+                                f"A^T A ({len(spec.eigenvalues)}) is zero: the sparse route does not "
+                                "resolve the self-stress space")
     if not sparse_first:
         dense = null_spaces(A, rank_rtol=rank_rtol)
         record = {"route": "dense SVD", "residuals": dense.residuals, "gap": dense.gap,
@@ -90,7 +102,8 @@ def find_null_spaces(system, *, rank_rtol, sparse_first_dof, dense_dof_limit):
     return replace(result, checks={"null_spaces": record})
 
 
-def find_self_stress(backbone: Backbone, system, nulls: NullSpaceResult, *, solver, clock):
+def find_self_stress(backbone: Backbone, system, nulls: NullSpaceResult, *, solver, clock,
+                     solvers=None):
     """Step 1 of Section V.C: a non-negative self-stress, or why there is none.
 
     One self-stress: it is used if it has one sign (else ``not_jammed`` via
@@ -105,6 +118,9 @@ def find_self_stress(backbone: Backbone, system, nulls: NullSpaceResult, *, solv
     decided on the polished stress; any other quantity within its band makes the outcome
     ``inconclusive`` with the reason.
 
+    ``solvers`` (default ``(solver,)``, `routes.lp_solvers`) are the LP backends tried in
+    turn while LP (13) stays undecided, each switch logged on ``clock``.
+
     Returns
     -------
     SelfStress, or Outcome when the verdict is already decided (or undecidable).
@@ -113,7 +129,8 @@ def find_self_stress(backbone: Backbone, system, nulls: NullSpaceResult, *, solv
     m = A.shape[1]
     checks = {}
     if nulls.n_stresses == 0:
-        return first_order_flex(backbone, system, "no self-stress exists", solver=solver, clock=clock)
+        return first_order_flex(backbone, system, "no self-stress exists", solver=solver, clock=clock,
+                                solvers=solvers)
     if nulls.n_stresses == 1:
         s = nulls.S[:, 0]
         s = s if s.sum() >= 0 else -s
@@ -124,7 +141,7 @@ def find_self_stress(backbone: Backbone, system, nulls: NullSpaceResult, *, solv
                 return inconclusive(1, f"the unique self-stress has both signs but the singular-value "
                                        f"gap {nulls.gap:.3g} is ambiguous", checks)
             return first_order_flex(backbone, system, "the unique self-stress is not non-negative",
-                                    solver=solver, clock=clock)
+                                    solver=solver, clock=clock, solvers=solvers)
         f = s * (m / s.sum())
         if sign is None:
             return inconclusive(1, undecided_reason("the smallest entry of the unique self-stress, "
@@ -134,35 +151,26 @@ def find_self_stress(backbone: Backbone, system, nulls: NullSpaceResult, *, solv
     else:
         from ..opt import lp  # cvxpy costs ~1 s to import: only when an LP is needed
 
-        with clock("lp13"):
-            # f = S w removes the dependent rows of A f = 0, but with many stresses S is a
-            # large dense block: measured, the full form is faster beyond a few dozen (lp_sdp.md)
-            res = lp.strict_self_stress(A, S=nulls.S if nulls.n_stresses <= LP13_BASIS_MAX else None,
-                                        solver=solver)
-        checks["lp13"] = {"status": res.status, "kind": res.kind, "epsilon": res.epsilon,
-                          "message": res.message}
-        if res.kind is None and res.f is not None and nulls.S is not None:
-            # LP (13) undecided by its own re-checks (the snapped rectangular lattice: rel ‖Af‖
-            # 1.09e-7 against PRIMAL_RTOL 1e-7; a jittered triangular lattice: primal_ineq
-            # 1.16e-7): any f ≥ 0 with A f = 0 and a clearly positive minimum proves "strict",
-            # optimal or not, so decide on its polish, re-checked against A below
-            f = polish_stress(res.f, nulls.S, m)
-            checks["lp13"]["polished"] = {"rel_Af_lp": res.residuals.get("rel_Af"),
-                                          "min_f": float(f.min())}
-            if sign_class(float(f.min()), STRESS_EPS_TOL) != "positive":
-                why = undecided_reason("its smallest entry (mean 1)", f.min(), STRESS_EPS_TOL,
-                                       "STRESS_EPS_TOL") if f.min() > 0 else "has a non-positive entry"
-                return inconclusive(1, f"LP (13) left the self-stress undecided ({res.status}: "
-                                       f"{res.message}) and its polished stress {why}", checks, f=f)
-            kind = "strict"
-        elif res.kind is None or (res.f is None and res.kind != "none"):
-            return inconclusive(1, f"LP (13) left the self-stress undecided ({res.status}: {res.message})",
-                                checks)
-        elif res.kind == "none":
+        basis = nulls.S if nulls.n_stresses <= LP13_BASIS_MAX else None
+        backends = solvers or (solver,)
+        for n_try, backend in enumerate(backends):
+            with clock("lp13"):
+                # f = S w removes the dependent rows of A f = 0, but with many stresses S is a
+                # large dense block: measured, the full form is faster beyond a few dozen (lp_sdp.md)
+                res = lp.strict_self_stress(A, S=basis, solver=backend)
+            checks["lp13"] = {"status": res.status, "kind": res.kind, "epsilon": res.epsilon,
+                              "message": res.message, "solver": backend}
+            kind, f, why = lp13_decision(res, nulls, m, checks["lp13"])
+            if kind is not None:
+                break
+            if n_try + 1 < len(backends):
+                clock.fell_back("lp13", backend, backends[n_try + 1], why)
+        if kind is None:
+            return inconclusive(1, why, checks, f=f)
+        if kind == "none":
             return preceded_by(checks, first_order_flex(backbone, system, "LP (13): no non-negative "
-                                                        "self-stress", solver=solver, clock=clock))
-        else:
-            f, kind = res.f, res.kind
+                                                        "self-stress", solver=solver, clock=clock,
+                                                        solvers=solvers))
     # re-check the self-stress against the original matrix, polishing it when within the band
     limit = STRESS_RESIDUAL_FACTOR * max(nulls.zero_rtol, RANK_RTOL)
     af = relative_residual(A, f, nulls.sigma_max)
@@ -179,6 +187,31 @@ def find_self_stress(backbone: Backbone, system, nulls: NullSpaceResult, *, solv
                 f"is within a factor {DECISION_BAND:g} of the equilibrium limit {limit:.2g}, even polished")
         return inconclusive(1, f"the self-stress {what} (|Af|/(|A||f|) = {af:.2g})", checks, f=f)
     return SelfStress(f, kind, checks)
+
+
+def lp13_decision(res, nulls: NullSpaceResult, m, record):
+    """What an LP (13) answer decides: ``(kind, f, why)``.
+
+    ``kind`` is "strict", "non_strict" or "none" (no non-negative self-stress, f None), or
+    None when the answer decides nothing: then ``why`` is the reason and f the polished
+    stress, if any.  An answer its own re-checks left undecided (the snapped rectangular
+    lattice: rel ‖Af‖ 1.09e-7 against PRIMAL_RTOL 1e-7; a jittered triangular lattice:
+    primal_ineq 1.16e-7) is polished onto span(S): any f ≥ 0 with A f = 0 and a clearly
+    positive minimum proves "strict", optimal or not (the caller re-checks it against A).
+    The polish goes to ``record`` (checks.lp13).
+    """
+    if res.kind is None and res.f is not None and nulls.S is not None:
+        f = polish_stress(res.f, nulls.S, m)
+        record["polished"] = {"rel_Af_lp": res.residuals.get("rel_Af"), "min_f": float(f.min())}
+        if sign_class(float(f.min()), STRESS_EPS_TOL) == "positive":
+            return "strict", f, None
+        why = undecided_reason("its smallest entry (mean 1)", f.min(), STRESS_EPS_TOL,
+                               "STRESS_EPS_TOL") if f.min() > 0 else "has a non-positive entry"
+        return None, f, (f"LP (13) left the self-stress undecided ({res.status}: {res.message}) and "
+                         f"its polished stress {why}")
+    if res.kind is None or (res.f is None and res.kind != "none"):
+        return None, None, f"LP (13) left the self-stress undecided ({res.status}: {res.message})"
+    return res.kind, res.f, None
 
 
 def relative_residual(A, f, sigma_max) -> float:
@@ -230,31 +263,40 @@ def idle_particles(backbone: Backbone, f):
     return (~backbone.packing.frozen) & ~loaded, int(zero.sum())
 
 
-def first_order_flex(backbone: Backbone, system, reason, *, solver, clock) -> Outcome:
+def first_order_flex(backbone: Backbone, system, reason, *, solver, clock, solvers=None) -> Outcome:
     """Not jammed at first order: a strict flex (LP (14) on all contacts), checked by motion.
 
     ``reason`` says why there is no usable self-stress; the outcome is ``not_jammed``
-    (order 1, witness) when the flex passes `find_witness`, else ``inconclusive``.
+    (order 1, witness) when the flex passes `find_witness`, else ``inconclusive``.  While
+    LP (14) finds no flex or its flex fails the motion check, the next of ``solvers``
+    (default ``(solver,)``) is tried — another backend returns another point of the flex
+    cone (interior point against vertex) — and the switch is logged on ``clock``.
     """
     from ..opt import lp
 
     A = system.A
-    if A.shape[1] == 0:  # no contacts (e.g. rattlers kept): every motion is a strict flex
-        q, checks = np.eye(A.shape[0])[0], {}
-    else:
-        res = lp.flex_strict_on_set(A, np.ones(A.shape[1], dtype=bool), solver=solver)
-        checks = {"lp14": {"status": res.status, "epsilon": res.epsilon, "message": res.message}}
-        q = res.q if res.found else None
-    if q is not None:
-        motion, checks["witness"] = find_witness(backbone.packing, backbone.dof, backbone.contacts,
-                                                 system, q, clock=clock)
-        if motion is not None:
-            how = "LP 14" if A.shape[1] else "any motion: nothing touches"
-            return Outcome("not_jammed", 1, "witness", reason + f"; a strict first-order flex ({how}) "
-                           "was checked by moving the particles", motion=motion, checks=checks)
-        why = "the LP (14) flex failed the motion check"
-    else:
-        why = f"LP (14) found no strict flex ({res.status}: {res.message})"
+    backends = (solvers or (solver,)) if A.shape[1] else (None,)
+    for n_try, backend in enumerate(backends):
+        if backend is None:  # no contacts (e.g. rattlers kept): every motion is a strict flex
+            q, checks = np.eye(A.shape[0])[0], {}
+        else:
+            res = lp.flex_strict_on_set(A, np.ones(A.shape[1], dtype=bool), solver=backend)
+            checks = {"lp14": {"status": res.status, "epsilon": res.epsilon, "message": res.message,
+                               "solver": backend}}
+            q = res.q if res.found else None
+        if q is not None:
+            motion, checks["witness"] = find_witness(backbone.packing, backbone.dof, backbone.contacts,
+                                                     system, q, clock=clock)
+            if motion is not None:
+                how = "LP 14" if A.shape[1] else "any motion: nothing touches"
+                return Outcome("not_jammed", 1, "witness", reason + f"; a strict first-order flex "
+                               f"({how}) was checked by moving the particles", motion=motion,
+                               checks=checks)
+            why = "the LP (14) flex failed the motion check"
+        else:
+            why = f"LP (14) found no strict flex ({res.status}: {res.message})"
+        if n_try + 1 < len(backends):
+            clock.fell_back("lp14", backend, backends[n_try + 1], why)
     return inconclusive(1, reason + f", but {why}", checks)
 
 

@@ -46,12 +46,15 @@ def eig_tol(H) -> float:
     return HV_EIG_RTOL * max(scale, 1e-300)
 
 
-def hv_test(backbone: Backbone, system, nulls: NullSpaceResult, f, *, solver, clock) -> Outcome:
+def hv_test(backbone: Backbone, system, nulls: NullSpaceResult, f, *, solver, clock,
+            method="auto") -> Outcome:
     """Second order on the dense route: the largest eigenvalue of H_V = Vᵀ H(f) V.
 
     Negative definite ⇒ ``jammed`` (pre-stress stable); several self-stresses ⇒
-    `prestress_sdp`; a positive eigenvalue with a unique stress ⇒ its eigenvector goes to
-    `second_order_witness`; zero within tolerance ⇒ ``inconclusive`` (third order decides).
+    `prestress_sdp` (with ``method="auto"``, `prestress_bundle` beyond
+    PRESTRESS_SDP_MAX_FLOPPY floppy modes); a positive eigenvalue with a unique stress ⇒
+    its eigenvector goes to `second_order_witness`; zero within tolerance ⇒
+    ``inconclusive`` (third order decides).
     """
     V = nulls.V
     with clock("second_order"):
@@ -65,7 +68,7 @@ def hv_test(backbone: Backbone, system, nulls: NullSpaceResult, f, *, solver, cl
     if sign == "negative":
         return Outcome("jammed", 2, "numerical", "H_V = V^T H(f) V is negative definite for a strict "
                        "self-stress (pre-stress stable)", f=f, max_eig=lmax, checks=checks)
-    if nulls.n_stresses > 1 and nulls.n_floppy > PRESTRESS_SDP_MAX_FLOPPY:
+    if nulls.n_stresses > 1 and method == "auto" and nulls.n_floppy > PRESTRESS_SDP_MAX_FLOPPY:
         # the dense SDP would be slow here (docs/lp_sdp.md): the bundle method needs no V
         return preceded_by(checks, prestress_bundle(backbone, system, nulls, f, solver=solver,
                                                     clock=clock))
@@ -105,15 +108,16 @@ def prestress_sdp(backbone: Backbone, system, nulls: NullSpaceResult, f_lp, lmax
     with clock("sdp"):
         G = np.stack([projected_stress(V, system.stress_matrix(S[:, q])) for q in range(S.shape[1])])
         res = sdp.prestress_stability(S, G, solver=sdp_solver)
-        record = {"status": res.status, "t": res.t, "message": res.message}
-        checks = {"sdp": record, "route": {"lp": solver, "sdp": sdp_solver}}
+        record = {"status": res.status, "t": res.t, "message": res.message, "solver": sdp_solver}
+        checks = {"sdp": record}
         if (res.t is None or res.status not in ("optimal", "infeasible")) and sdp_solver != "scs":
             # Clarabel can stop with a solver error on these SDPs; SCS is the measured fallback
+            clock.fell_back("sdp", sdp_solver, "scs", f"{res.status}: {res.message}")
             alt = sdp.prestress_stability(S, G, solver="scs")
             checks["sdp_fallback_scs"] = {"status": alt.status, "t": alt.t, "message": alt.message}
             if alt.t is not None and (res.t is None or alt.t > res.t):
                 res = alt
-                checks["route"]["sdp"] = "scs"
+                record["answer_from"] = "scs"
     if res.f is not None and res.t is not None and res.t > 0:
         f = np.asarray(res.f, dtype=float)
         Hf = system.stress_matrix(f)
@@ -212,6 +216,7 @@ def hk_test(backbone: Backbone, system, nulls: NullSpaceResult, f, *, solver, cl
         H = system.stress_matrix(f)
         AAt = system.gram()
         hmax = float(abs(H).max()) if H.nnz else 1.0
+        hinf = float(abs(H).sum(axis=1).max()) if H.nnz else 1.0
         k_eig = PAPER_K * hmax / float(abs(AAt).max())
         Hk = (k_eig * AAt - H).tocsc()
         tol = HV_EIG_RTOL * hmax
@@ -222,7 +227,13 @@ def hk_test(backbone: Backbone, system, nulls: NullSpaceResult, f, *, solver, cl
             neg = ldl_inertia(Hk, DECISION_BAND * tol)
         else:
             neg = ldl_inertia(Hk, 0.0)
-            w, X = smallest_eigs_shift_invert(Hk, k=min(4, Hk.shape[0] - 1), shift=-HK_SHIFT_RTOL * hmax)
+            n_eigs = min(4, Hk.shape[0] - 1)
+            w, X = smallest_eigs_shift_invert(Hk, k=n_eigs, shift=-HK_SHIFT_RTOL * hmax)
+            if neg and w[0] >= 0:
+                # the inertia counts negative eigenvalues the solve near 0 did not return (an
+                # MD ellipse packing: lambda_min = -0.089 missed, 0.0067 returned): solve again
+                # below the whole spectrum, lambda(H_k) >= -||H||_2 >= -||H||_inf
+                w, X = smallest_eigs_shift_invert(Hk, k=n_eigs, shift=-2.0 * hinf)
     if several:
         checks = {"H_k": {"k": k_eig, "n_negative_ldl_margin": neg, "zero_tol": tol}}
         if neg == 0:

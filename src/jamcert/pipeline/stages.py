@@ -4,7 +4,7 @@ A packing goes `Backbone` → `NullSpaceResult` → `SelfStress` → `Outcome`; 
 that produce them live in `first_order`, `second_order` and `rigorous`, and
 `certify.certify` turns the last `Outcome` into the `Certificate`.  Each record carries
 the ``checks`` entries of the stage that made it.  `Stopwatch` collects the seconds per
-stage: the one mutable object of a run, passed explicitly.
+stage and the route fallbacks taken: the one mutable object of a run, passed explicitly.
 """
 
 from __future__ import annotations
@@ -20,10 +20,16 @@ from ..packing import DOFModel, Packing, dof_model
 
 
 class Stopwatch:
-    """Seconds per stage (``timings`` of the certificate), summed over repeated stages."""
+    """Seconds per stage (``timings`` of the certificate), summed over repeated stages, and
+    the route fallbacks of the run in order (``checks.route.fallbacks``, `routes`)."""
 
     def __init__(self):
         self.timings = {}
+        self.fallbacks = []
+
+    def fell_back(self, stage, tried, then, why):
+        """Log that ``stage`` left route ``tried`` for ``then`` because ``why``."""
+        self.fallbacks.append({"stage": stage, "tried": tried, "then": then, "why": why})
 
     @contextmanager
     def __call__(self, name):

@@ -1,0 +1,105 @@
+"""The routes of `certify` (``method``) and the record of the ones a run took (``checks.route``).
+
+``method="dense"`` is the dense SVD, H_V = Vᵀ H(f) V and the pre-stress SDP (Sections
+V.C, VI.A); ``method="sparse"`` is shift-invert null spaces, the LDLᵀ inertia of
+H_k = k A Aᵀ − H(f) and the bundle method (Section VI.B).  ``method="auto"`` picks one
+by the measured rules of docs/auto.md and falls back to the next route when one fails,
+instead of failing:
+
+- an LP whose answer fails its re-check goes to the next backend of `LP_FALLBACK`;
+- an ``inconclusive`` of the sparse route goes to the dense one when N_f ≤
+  `DENSE_DOF_LIMIT` (the more accurate route: singular values to ε, not √ε; the exact
+  second-order test H_V instead of H_k at one finite k) — unless the sparse route has
+  already run the motion check on a floppy eigenvector of H_k (`dense_would_repeat`);
+- the pre-stress SDP's Clarabel → SCS (`second_order.prestress_sdp`), and the proof's
+  stiffness scan (`jamcert.verify.prove_jammed`), which run under every method.
+
+Every fallback is logged on the run's `Stopwatch` and reported in ``checks.route``.
+"""
+
+from __future__ import annotations
+
+from ..tolerances import DENSE_DOF_LIMIT, HK_FLOPPY_RTOL
+
+#: ``certify(method=...)``.
+METHODS = ("auto", "dense", "sparse")
+
+#: The LP backends ``method="auto"`` tries in turn after the requested one.  Never OSQP:
+#: on LP (13) it took 9–68 CPU s at M = 281–551 for answers that failed the re-check
+#: ("inaccurate", rel ‖Af‖ up to 1e-6) where the others took ≤ 0.3 s
+#: (docs/speed_vs_accuracy.md, stage 1).  HiGHS before SCS: SCS is a first-order method
+#: (rel ‖Af‖ up to 5e-12 there against ≤ 3e-13).
+LP_FALLBACK = ("clarabel", "highs", "scs")
+
+
+def check_method(method) -> str:
+    """``method`` if it is one of `METHODS`, else ValueError naming the argument and value."""
+    if method not in METHODS:
+        raise ValueError(f"certify: method must be one of {METHODS}, got {method!r}")
+    return method
+
+
+def check_dense_size(method, n_dof) -> None:
+    """ValueError for ``method="dense"`` beyond `DENSE_DOF_LIMIT` (the dense SVD of
+    N_f × M needs O(N_f²) memory: 5000 DOF cost ≈ 30 s here, 6·10⁴ would need ~30 GiB)."""
+    if method == "dense" and n_dof > DENSE_DOF_LIMIT:
+        raise ValueError(f"certify: method='dense' handles N_f <= DENSE_DOF_LIMIT = {DENSE_DOF_LIMIT} "
+                         f"degrees of freedom, this packing has N_f = {n_dof}: use 'sparse' or 'auto'")
+
+
+def lp_solvers(method, solver) -> tuple:
+    """The LP backends to try in order: ``solver`` alone for a fixed method, then
+    `LP_FALLBACK` for ``"auto"``."""
+    if method != "auto":
+        return (solver,)
+    return (solver,) + tuple(s for s in LP_FALLBACK if s != solver)
+
+
+def dense_would_repeat(checks) -> bool:
+    """Whether the dense route would only repeat a sparse ``inconclusive``: one self-stress,
+    H_k with a negative eigenvalue whose eigenvector is a floppy mode (projected residual <
+    HK_FLOPPY_RTOL), and the motion check of that direction failed.  H_V's top eigenvector
+    is the same direction; measured on the held-out MD ellipses (N = 300, seed 2) and
+    ellipsoids (N = 100, seed 2), the dense route then failed the same motion check, in
+    10× the time (docs/auto.md)."""
+    hk = checks.get("H_k", {})
+    return "bundle" not in checks and hk.get("floppy_residual", float("inf")) < HK_FLOPPY_RTOL
+
+
+def route_record(method, checks, rigorous, fallbacks) -> dict:
+    """``checks.route``: the method, what each stage ran, and every fallback, in order.
+
+    Parameters
+    ----------
+    method : str
+    checks : dict
+        The certificate's checks (the stages' own records say what ran).
+    rigorous : dict
+        The proof record (``Certificate.rigorous``).
+    fallbacks : list of dict
+        ``{stage, tried, then, why}`` from the run's `Stopwatch`.
+    """
+    out = {"method": method}
+    null = checks.get("null_spaces")
+    if null:
+        out["null_spaces"] = null.get("route")
+    lp13 = checks.get("lp13")
+    if lp13:
+        out["self_stress"] = f"LP (13), {lp13.get('solver')}"
+        out["lp"] = lp13.get("solver")
+    elif "self_stress" in checks:
+        out["self_stress"] = "the unique self-stress"
+    if "bundle" in checks:
+        out["second_order"] = "bundle method on H_k"
+    elif "sdp" in checks:
+        out["sdp"] = checks["sdp"].get("answer_from", checks["sdp"].get("solver"))
+        out["second_order"] = f"pre-stress SDP, {out['sdp']}"
+    elif "H_V" in checks:
+        out["second_order"] = "H_V (dense floppy basis)"
+    elif "H_k" in checks:
+        out["second_order"] = "H_k (LDL^T inertia, shift-invert)"
+    if rigorous.get("attempted"):
+        out["proof"] = {"method": rigorous.get("method"), "k": rigorous.get("k"),
+                        "k_scan": "k_table" in rigorous}
+    out["fallbacks"] = list(fallbacks)
+    return out

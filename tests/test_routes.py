@@ -1,0 +1,216 @@
+"""certify(method=...): the fixed routes, the fallbacks of "auto", and checks.route (issue 15 item 3).
+
+Each fallback is provoked by making one route fail (a backend that returns an undecided
+answer, a sparse eigensolve that resolves nothing) and checked twice: "auto" must reach
+the verdict of the construction through the next route and log the switch; a fixed
+method must not switch, and says ``inconclusive`` instead.
+"""
+
+import importlib
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from jamcert import certify
+from jamcert.opt import lp
+from jamcert.pipeline import routes
+from jamcert.scenes import SCENES, scene
+
+C = importlib.import_module("jamcert.pipeline.certify")
+F = importlib.import_module("jamcert.pipeline.first_order")
+
+
+def test_method_is_checked():
+    with pytest.raises(ValueError, match="method must be one of .*'fast'"):
+        certify(scene("fig5"), method="fast")
+
+
+def test_dense_beyond_its_limit_is_refused(monkeypatch):
+    monkeypatch.setattr(routes, "DENSE_DOF_LIMIT", 10)
+    with pytest.raises(ValueError, match=r"method='dense'.*N_f = 48"):
+        certify(scene("rectangular_lattice"), method="dense")
+    assert certify(scene("rectangular_lattice"), method="sparse").verdict == "jammed"
+
+
+@pytest.mark.parametrize("name", list(SCENES))
+@pytest.mark.parametrize("method", ["dense", "sparse"])
+def test_fixed_routes_run_their_route_and_reach_the_scene_verdict(name, method):
+    cert = certify(scene(name), method=method)
+    route = cert.checks["route"]
+    assert route["method"] == method and route["fallbacks"] == []
+    if "null_spaces" in route:
+        assert route["null_spaces"].startswith("dense" if method == "dense" else "sparse")
+    expected, order = SCENES[name][1], SCENES[name][2]
+    assert cert.verdict == expected, cert.reason
+    if order is not None:
+        assert cert.order == order
+    if method == "dense" and cert.n_stresses and cert.n_stresses > 1 and cert.order == 2:
+        assert "sdp" in cert.checks and "bundle" not in cert.checks
+
+
+def test_route_record_names_every_stage():
+    cert = certify(scene("rectangular_lattice"), rigorous=True)
+    route = cert.checks["route"]
+    assert route["method"] == "auto" and route["null_spaces"] == "dense SVD"
+    assert route["self_stress"] == "LP (13), clarabel" and route["lp"] == "clarabel"
+    assert route["second_order"] == "pre-stress SDP, clarabel"
+    assert route["proof"]["method"] == "rump" and route["proof"]["k"] == cert.rigorous["k"]
+    assert certify(scene("fig5")).checks["route"]["second_order"] == "H_V (dense floppy basis)"
+
+
+def _failing(real, bad_solver, make_bad):
+    """``real`` (an opt.lp function) whose answers from ``bad_solver`` are made undecided."""
+    calls = []
+
+    def wrapped(*a, solver="clarabel", **kw):
+        calls.append(solver)
+        res = real(*a, solver=solver, **kw)
+        return make_bad(res) if solver == bad_solver else res
+
+    return wrapped, calls
+
+
+def _undecided_lp13(res):
+    return replace(res, kind=None, f=None, status="inaccurate", message="made undecided by the test")
+
+
+def test_lp13_falls_back_to_the_next_backend(monkeypatch):
+    wrapped, calls = _failing(lp.strict_self_stress, "clarabel", _undecided_lp13)
+    monkeypatch.setattr(lp, "strict_self_stress", wrapped)
+    cert = certify(scene("rectangular_lattice"))
+    assert (cert.verdict, cert.order) == ("jammed", 2), cert.reason
+    route = cert.checks["route"]
+    assert calls[:2] == ["clarabel", "highs"] and route["lp"] == "highs"
+    assert route["fallbacks"][0] == {"stage": "lp13", "tried": "clarabel", "then": "highs",
+                                     "why": "LP (13) left the self-stress undecided (inaccurate: made "
+                                            "undecided by the test)"}
+    # the stress that decided is a strict self-stress of A (re-checked here, not by certify)
+    A = cert.details["system"].A
+    f = cert.self_stress
+    assert f.min() > 0 and np.linalg.norm(A @ f) <= 1e-12 * np.linalg.norm(abs(A) @ f)
+
+
+def test_a_fixed_method_does_not_fall_back(monkeypatch):
+    wrapped, calls = _failing(lp.strict_self_stress, "clarabel", _undecided_lp13)
+    monkeypatch.setattr(lp, "strict_self_stress", wrapped)
+    cert = certify(scene("rectangular_lattice"), method="dense")
+    assert cert.verdict == "inconclusive" and "LP (13) left the self-stress undecided" in cert.reason
+    assert calls == ["clarabel"] and cert.checks["route"]["fallbacks"] == []
+
+
+def test_every_backend_failing_is_inconclusive(monkeypatch):
+    calls, real = [], lp.strict_self_stress
+
+    def always_undecided(*a, solver="clarabel", **kw):
+        calls.append(solver)
+        return _undecided_lp13(real(*a, solver=solver, **kw))
+
+    monkeypatch.setattr(lp, "strict_self_stress", always_undecided)
+    cert = certify(scene("rectangular_lattice"))
+    assert cert.verdict == "inconclusive"
+    assert calls == list(routes.LP_FALLBACK) and "osqp" not in calls
+    assert [f["then"] for f in cert.checks["route"]["fallbacks"]
+            if f["stage"] == "lp13"] == ["highs", "scs"]
+
+
+def test_lp14_falls_back_when_its_flex_is_missing(monkeypatch):
+    wrapped, calls = _failing(lp.flex_strict_on_set, "clarabel",
+                              lambda r: replace(r, found=False, q=None, status="error",
+                                                message="made to fail by the test"))
+    monkeypatch.setattr(lp, "flex_strict_on_set", wrapped)
+    cert = certify(scene("three_contacts_nonconcurrent"))
+    assert (cert.verdict, cert.evidence) == ("not_jammed", "witness"), cert.reason
+    assert cert.checks["route"]["fallbacks"][0]["stage"] == "lp14"
+    assert cert.checks["lp14"]["solver"] == "highs"
+    fixed = certify(scene("three_contacts_nonconcurrent"), method="dense")
+    assert fixed.verdict == "inconclusive" and "LP (14) found no strict flex" in fixed.reason
+
+
+def _sparse_resolves_nothing(real):
+    def wrapped(A, **kw):
+        return replace(real(A, **kw), complete=False)
+
+    return wrapped
+
+
+@pytest.mark.parametrize("name", ["fig5", "fig5_flexible", "triangular_lattice_disks",
+                                  "square_lattice_disks", "rectangular_lattice"])
+def test_an_incomplete_sparse_null_space_falls_back_to_dense(monkeypatch, name):
+    monkeypatch.setattr(C, "SPARSE_FIRST_DOF", 0)
+    monkeypatch.setattr(F, "sparse_self_stresses", _sparse_resolves_nothing(F.sparse_self_stresses))
+    cert = certify(scene(name))
+    assert (cert.verdict, cert.order) == SCENES[name][1:3], cert.reason
+    route = cert.checks["route"]
+    assert route["null_spaces"] == "dense SVD"
+    assert route["fallbacks"][0]["stage"] == "null_spaces"
+    assert (route["fallbacks"][0]["tried"], route["fallbacks"][0]["then"]) == ("sparse", "dense")
+    fixed = certify(scene(name), method="sparse")
+    assert fixed.verdict == "inconclusive" and "every computed eigenvalue" in fixed.reason
+
+
+def test_sdp_fallback_to_scs_is_logged(monkeypatch):
+    from jamcert.opt import sdp
+
+    real = sdp.prestress_stability
+
+    def clarabel_fails(S, G, *, solver="clarabel", **kw):
+        res = real(S, G, solver=solver, **kw)
+        return replace(res, status="error", t=None, f=None, message="made to fail") \
+            if solver == "clarabel" else res
+
+    monkeypatch.setattr(sdp, "prestress_stability", clarabel_fails)
+    cert = certify(scene("rectangular_lattice"), method="dense")
+    assert (cert.verdict, cert.order) == ("jammed", 2), cert.reason
+    route = cert.checks["route"]
+    assert route["sdp"] == "scs" and route["fallbacks"][0]["stage"] == "sdp"
+
+
+def test_hk_resolves_a_negative_eigenvalue_the_solve_near_zero_missed(monkeypatch):
+    """When the LDLᵀ inertia counts a negative eigenvalue of H_k that the shift-invert solve
+    near 0 did not return (seen on an MD ellipse packing: −0.089 missed, +0.0067 returned),
+    hk_test solves again below the spectrum and tests that direction."""
+    S2 = importlib.import_module("jamcert.pipeline.second_order")
+    real = S2.smallest_eigs_shift_invert
+    shifts = []
+
+    def misses_negatives_near_zero(M, k=6, shift=-1.0, **kw):
+        shifts.append(shift)
+        w, X = real(M, k=k, shift=shift, **kw)
+        if len(shifts) == 1:  # the solve near zero: lose what lies below 0
+            keep = w >= 0
+            return w[keep], X[:, keep]
+        return w, X
+
+    monkeypatch.setattr(S2, "smallest_eigs_shift_invert", misses_negatives_near_zero)
+    cert = certify(scene("fig5_flexible"), method="sparse")
+    assert (cert.verdict, cert.order, cert.evidence) == ("not_jammed", 2, "witness"), cert.reason
+    assert len(shifts) == 2 and shifts[1] < shifts[0] < 0
+    assert cert.checks["H_k"]["smallest_eigs"][0] < 0
+
+
+def test_a_sparse_inconclusive_goes_to_dense_unless_dense_would_repeat_it(monkeypatch):
+    """fig5_flexible on the sparse route with every motion check failing: H_k's floppy
+    eigenvector was tested, the dense route would test the same direction — no fallback.
+    The same scene with the sparse second order undecided ("zero within tolerance"): the
+    dense route decides it."""
+    S2 = importlib.import_module("jamcert.pipeline.second_order")
+    monkeypatch.setattr(C, "SPARSE_FIRST_DOF", 0)
+    with monkeypatch.context() as m:
+        m.setattr(S2, "find_witness", lambda *a, **kw: (None, {"failed": "made to fail by the test"}))
+        cert = certify(scene("fig5_flexible"))
+    assert cert.verdict == "inconclusive" and cert.checks["route"]["fallbacks"] == []
+    assert cert.checks["H_k"]["floppy_residual"] < 1e-8
+    real = S2.smallest_eigs_shift_invert
+
+    def undecided(M, **kw):  # the eigenvalues of H_k near 0 come back as zeros
+        w, X = real(M, **kw)
+        return np.zeros_like(w), X
+
+    monkeypatch.setattr(S2, "smallest_eigs_shift_invert", undecided)
+    monkeypatch.setattr(S2, "ldl_inertia", lambda *a, **kw: 0)
+    cert = certify(scene("fig5_flexible"))
+    assert (cert.verdict, cert.order, cert.evidence) == ("not_jammed", 2, "witness"), cert.reason
+    fb = cert.checks["route"]["fallbacks"]
+    assert [(f["stage"], f["tried"], f["then"]) for f in fb] == [("second_order", "sparse", "dense")]
+    assert "zero within tolerance" in fb[0]["why"]
