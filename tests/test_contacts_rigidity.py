@@ -21,8 +21,9 @@ from scipy.spatial.transform import Rotation
 from jamcert.errors import InvalidPackingError, OverlapError
 from jamcert.geometry.contacts import candidate_pairs, contact_network, pair_geometry
 from jamcert.geometry.pw import FLAG_OK, pw_contact, pw_derivatives
-from jamcert.packing import Packing, Shape, matrix_to_quaternion, symmetry_axis_index
+from jamcert.packing import Packing, Shape, dof_model, matrix_to_quaternion, symmetry_axis_index
 from jamcert.rigidity.assembly import assemble
+from jamcert.scenes import scene
 
 #: Deterministic hypothesis profile (scipy's conftest style), applied per test.
 HYP = settings(derandomize=True, max_examples=8, deadline=None, database=None)
@@ -528,3 +529,21 @@ def test_unlisted_touching_pairs_are_reported():
     assert got == {naive_canonical(*c) for c in p.contacts[1:]}
     assert np.all(np.abs(short.unlisted["zeta"]) <= 1e-9)
     assert contact_network(p.replace(contacts=None)).unlisted == {}
+
+
+def test_balance_defect_is_rounding_for_a_self_stress_and_scale_free():
+    """‖A f‖/‖|A||f|‖: ~ε for Fig. 5's self-stress (its null vector, computed here by a dense
+    SVD), the size of a perturbation of f otherwise, and unchanged by scaling A or f."""
+    from jamcert.rigidity.assembly import balance_defect
+
+    p = scene("fig5")
+    net = contact_network(p)
+    A = assemble(p, net, dof_model(p)).A.toarray()
+    f = np.linalg.svd(A)[2][-1]
+    f = f * np.sign(f.sum())
+    assert balance_defect(A, f) < 1e-15
+    g = f + 1e-6 * np.array([1.0, -1.0, 0.5])
+    d = balance_defect(A, g)
+    assert 1e-8 < d < 1e-5
+    assert np.isclose(balance_defect(7.0 * A, 1e-3 * g), d, rtol=1e-12)
+    assert balance_defect(np.zeros((3, 3)), f) == np.inf

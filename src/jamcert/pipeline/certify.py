@@ -32,7 +32,7 @@ from ..geometry.contacts import (
     remove_rattlers,
 )
 from ..packing import Packing
-from ..rigidity.assembly import RigidSystem, assemble
+from ..rigidity.assembly import RigidSystem, assemble, balance_defect
 from ..tolerances import (
     DEFAULT_CONTACT_TOL,
     DENSE_DOF_LIMIT,
@@ -414,7 +414,7 @@ def analyse_on(backbone: Backbone, *, solver, rank_rtol, rigorous, k, clock, pro
     # stress balances to 2.5e-15
     approximate = (outcome.verdict == "jammed" and rank_rtol is None
                    and side(nulls.zero_rtol, RANK_RTOL) != BELOW
-                   and side(equilibrium_defect(system.A, f if outcome.f is None else outcome.f),
+                   and side(balance_defect(system.A, f if outcome.f is None else outcome.f),
                             RANK_RTOL) != BELOW)
     if approximate:
         alt = analyse(backbone, solver=solver, rank_rtol=RANK_RTOL, rigorous=False, k=k, clock=clock,
@@ -434,14 +434,6 @@ def analyse_on(backbone: Backbone, *, solver, rank_rtol, rigorous, k, clock, pro
                 "holds for a nearby network with an exact self-stress, not for this packing "
                 "(checks.approximate_stress)"))
     return Analysis(backbone, outcome, system, nulls)
-
-
-def equilibrium_defect(A, f) -> float:
-    """‖A f‖ / ‖|A| |f|‖: how far f is from a self-stress, scale-free (inf if A f has no
-    terms)."""
-    f = np.asarray(f, dtype=float)
-    den = float(np.linalg.norm(abs(A) @ np.abs(f)))
-    return float(np.linalg.norm(A @ f)) / den if den > 0 else np.inf
 
 
 def refuted_by_motion(outcome: Outcome, zero_rtol: float) -> Outcome:

@@ -176,3 +176,12 @@ def assemble(packing: Packing, net: ContactNetwork, dof: DOFModel | None = None)
     A.sum_duplicates()
     return RigidSystem(A=A, blocks=blocks, index=index, dof=dof, zeta=zeta,
                        grad_local=grad, hess_local=hess)
+
+
+def balance_defect(A, f) -> float:
+    """‖A f‖ / ‖|A| |f|‖: how far f is from a self-stress (A f = 0, Eq. 5), scale-free —
+    relative to the sum of the magnitudes that cancel, so an exact self-stress of any
+    packing scores at rounding (~1e-16); inf when A f has no terms."""
+    f = np.asarray(f, dtype=float)
+    den = float(np.linalg.norm(abs(A) @ np.abs(f)))
+    return float(np.linalg.norm(A @ f)) / den if den > 0 else np.inf

@@ -37,9 +37,9 @@ def backward_error(K, x, b, knorm=None) -> float:
     return float(r / den) if den > 0 else 0.0
 
 
-def _refined(K, b, solve, steps):
-    """x from ``solve`` with up to ``steps`` refinement steps; (x, backward error)."""
-    knorm = spla.norm(K, np.inf)
+def _refined(K, b, solve, steps, knorm):
+    """x from ``solve`` with up to ``steps`` refinement steps; (x, backward error).
+    ``knorm`` is ‖K‖∞ (computed once per `solve_symmetric`)."""
     x = solve(b)
     err = backward_error(K, x, b, knorm) if np.all(np.isfinite(x)) else np.inf
     for _ in range(steps):
@@ -85,17 +85,18 @@ def solve_symmetric(K, b) -> np.ndarray:
     """
     K = sp.csc_matrix(K)
     b = np.asarray(b, dtype=float)
+    knorm = float(spla.norm(K, np.inf))
     best = np.inf
     lf = _ldl(K)
     if lf is not None:
-        x, best = _refined(K, b, lf.solve, LDL_REFINE_STEPS)
+        x, best = _refined(K, b, lf.solve, LDL_REFINE_STEPS, knorm)
         if best <= LDL_BACKWARD_RTOL:
             return x
     diag = K.diagonal()
-    delta = LDL_REGULARISATION * max(float(spla.norm(K, np.inf)), 1e-300)
+    delta = LDL_REGULARISATION * max(knorm, 1e-300)
     lf = _ldl(K + sp.diags(np.where(diag < 0, -delta, delta), format="csc"))
     if lf is not None:
-        x, err = _refined(K, b, lf.solve, LDL_REFINE_STEPS)
+        x, err = _refined(K, b, lf.solve, LDL_REFINE_STEPS, knorm)
         best = min(best, err)
         if err <= LDL_BACKWARD_RTOL:
             return x
@@ -104,5 +105,5 @@ def solve_symmetric(K, b) -> np.ndarray:
                            f"{LDL_REGULARISATION:g} ‖K‖) refines to a backward error of "
                            f"{best:.2g} > {LDL_BACKWARD_RTOL:g} ({K.shape[0]} unknowns)")
     lu = spla.splu(K)
-    x, _ = _refined(K, b, lu.solve, 1)
+    x, _ = _refined(K, b, lu.solve, 1, knorm)
     return x

@@ -29,11 +29,11 @@ import numpy as np
 from ..errors import InvalidPackingError, NotNearJammingError, SnapError
 from ..geometry.contacts import contact_network, pair_key, pair_keys
 from ..packing import Packing, dof_model
-from ..rigidity.assembly import assemble
+from ..rigidity.assembly import assemble, balance_defect
 from ..tolerances import DEFAULT_CONTACT_TOL, SNAP_TOL
 from . import lp_chain as snap_lp
 from . import sqp as snap_sqp
-from .newton import initial_stress, move_and_grow, newton_rounds, relative_residual, size_derivative
+from .newton import initial_stress, move_and_grow, newton_rounds, size_derivative
 
 __all__ = ["METHODS", "NotNearJammingError", "SnapError", "SnapResult", "initial_stress",
            "move_and_grow", "size_derivative", "snap_to_contact"]
@@ -349,7 +349,7 @@ def _result(packing, contact_list, out, total_pre, log_pre, before, amin, tol, u
         max_rotation=float(np.abs(rot).max() if packing.dim == 2
                            else np.linalg.norm(rot, axis=1).max()),
         zeta_before=before, zeta_after=zeta_after,
-        residual=relative_residual(system.A.tocsc(), f), min_force=min_force,
+        residual=balance_defect(system.A.tocsc(), f), min_force=min_force,
         min_other_zeta=float(near.min()) if near.size else None,
         iterations=steps, dropped=tuple(dropped), added=tuple(added),
         history=tuple(history), method=used, sqp_iterations=sqp_iters,

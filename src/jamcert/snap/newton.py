@@ -48,7 +48,7 @@ import scipy.sparse as sp
 from ..errors import SnapError
 from ..geometry.contacts import ContactNetwork, contact_network
 from ..packing import Packing, dof_model, local_width, move
-from ..rigidity.assembly import assemble
+from ..rigidity.assembly import assemble, balance_defect
 from ..rigidity.ldl import solve_symmetric
 from ..tolerances import (
     POLISH_ZETA,
@@ -164,13 +164,6 @@ def initial_stress(A, c):
     return -y / float(c @ y)
 
 
-def relative_residual(A, f) -> float:
-    """‖A f‖ / ‖|A| |f|‖: the equilibrium defect of f, scale-free (inf when A f has no terms)."""
-    num = np.linalg.norm(A @ f)
-    den = np.linalg.norm(abs(A) @ np.abs(f))
-    return float(num / den) if den > 0 else np.inf
-
-
 def _kkt_step(H, A, c, f, zeta):
     """Newton step (δQ, δt, δf) of the optimality conditions (module docstring).
 
@@ -242,7 +235,7 @@ def _solve_network(packing, contact_list, f0, grow, tol, max_iter, amin, degener
         zmax = float(np.abs(net.zeta).max())
         if polish:
             f = initial_stress(A, c)
-        res = relative_residual(A, f)
+        res = balance_defect(A, f)
         history.append((zmax, res))
         if zmax <= tol and (res <= tol or polish):
             return NetworkSolve(current, f, log_scale, total, history, steps)
@@ -312,8 +305,8 @@ def newton_rounds(packing: Packing, contact_list, f0, grow, tol: float, max_iter
     grow : (N,) bool array
         The particles whose common log-size t is maximised.
     tol : float
-        Target for max |ζ| and :func:`relative_residual`; also the sign test of the
-        multipliers and the overlap test of the added pairs.
+        Target for max |ζ| and the balance defect (`jamcert.rigidity.assembly.balance_defect`);
+        also the sign test of the multipliers and the overlap test of the added pairs.
     max_iter : int
         Newton iterations per round.
     amin : float
