@@ -16,7 +16,8 @@ claims per packing:
 
 Two sets: the **tuned** set is the packing set of `speed_vs_accuracy.py` (fixed before the
 rules were written) plus two lattices with several self-stresses; the **held-out** set
-(other seeds, other scenes) was not used to write the rules.  MD packings come from
+(other seeds, other scenes) was not used to write the rules — except that its seeds 2 and 3
+moved `SPARSE_FIRST_DOF`; seed 4 was added after that change.  MD packings come from
 `jamcert.md.generate_packing` (bench_snap's settings), snapped, cached in
 ``~/.cache/jamcert-bench/{sva,auto}``.
 
@@ -43,10 +44,12 @@ from jamcert import scenes  # noqa: E402
 
 AUTO_CACHE = os.path.expanduser("~/.cache/jamcert-bench/auto")
 FIXED = ("dense", "sparse")
-#: the held-out MD packings: (shape, N, pressure), each at seeds 2 and 3
+#: the held-out MD packings: (shape, N, pressure), each at HELD_OUT_SEEDS
 HELD_OUT_MD = (("disks", 100, 1e6), ("ellipses", 100, 1e6), ("spheres", 100, 1e6),
                ("ellipsoids", 100, 1e4), ("disks", 1000, 1e6), ("ellipses", 300, 1e6),
                ("spheres", 300, 1e6))
+#: seeds 2 and 3 made SPARSE_FIRST_DOF move from 1000 to 500; seed 4 came after, to check it
+HELD_OUT_SEEDS = (2, 3, 4)
 SPEED_FACTOR = 2.0
 MARGIN_FRACTION = 0.9
 #: rounds (auto, dense, sparse) are repeated while one takes under this many CPU s
@@ -70,7 +73,7 @@ def held_out(quick):
                 scenes.periodic_rectangular_lattice(10, 10)))
     if not quick:
         for shape, n, pressure in HELD_OUT_MD:
-            for seed in (2, 3):
+            for seed in HELD_OUT_SEEDS:
                 label, p = md_packing(shape, n, pressure, AUTO_CACHE, seed=seed)
                 out.append((f"{label} s{seed}", p))
     return out
