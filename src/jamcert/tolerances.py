@@ -100,6 +100,11 @@ COMPL_RTOL = 1e-7
 #: derived from it are checked separately.
 FARKAS_RTOL = 1e-5
 
+#: A box Farkas certificate (`opt.solve.box_farkas`, HiGHS's dual ray) must have a value
+#: below −FARKAS_MARGIN_RTOL × the size of its terms: its rounding error is ~(m + n)·eps of
+#: that size (≤ 1e-11 at 10⁵ rows), so rounding cannot decide the claim.
+FARKAS_MARGIN_RTOL = 1e-9
+
 #: Classification threshold on ε* of LP (13) with the normalisation eᵀf = M
 #: (mean force 1): "strict" above, "none" below −tol, "non_strict" between.
 #: Ten times the solvers' 1e-8 accuracy on ε; a contact carrying less than 1e-7

@@ -38,8 +38,8 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..errors import InaccurateSolveWarning
-from ..tolerances import DUAL_RTOL, PRIMAL_RTOL
-from .checks import farkas_residuals, kkt_report, standard_form
+from ..tolerances import DUAL_RTOL, FARKAS_MARGIN_RTOL, PRIMAL_RTOL
+from .checks import empty_rows, farkas_residuals, kkt_report, standard_form
 from .results import LPResult, SolverStats
 
 if TYPE_CHECKING:
@@ -64,6 +64,7 @@ __all__ = [
     "QPResult",
     "solve_qp",
     "BoxLPResult",
+    "box_farkas",
     "solve_box_lp",
 ]
 
@@ -513,17 +514,22 @@ class BoxLPResult:
 
     Attributes
     ----------
-    status : {"optimal", "inaccurate", "error"}
+    status : {"optimal", "inaccurate", "infeasible", "error"}
         "optimal" only when HiGHS reports ``Optimal`` *and* the recomputed primal and dual
-        residuals (``residuals``) are within `PRIMAL_RTOL` / `DUAL_RTOL`.
+        residuals (``residuals``) are within `PRIMAL_RTOL` / `DUAL_RTOL`; "infeasible"
+        only when HiGHS reports ``Infeasible`` *and* its dual ray passes `box_farkas`
+        on the original data (``y`` is then the certificate); any other answer, a
+        refuted infeasibility claim included, is "error".
     x : (n,) float array or None
     y : (m,) float array or None
-        Multipliers of the rows ``G x ≥ g`` (≥ 0 at a minimum: c = Gᵀ y + z).
+        Multipliers of the rows ``G x ≥ g`` (≥ 0 at a minimum: c = Gᵀ y + z), or the
+        verified Farkas multipliers of an "infeasible" answer.
     residuals : dict
         ``primal``: the largest violation of rows and bounds, the larger of its value
         relative to 1 + max|g| and its value per row (per column) relative to the row's
         scale (the column's bound); ``dual``: ‖c − Gᵀy − z‖∞ (z the column duals) and the
         sign violation of y, likewise relative to 1 + max|c| and per column / row.
+        After an ``Infeasible`` from HiGHS: the Farkas residuals of `box_farkas`.
     backend_status : str
     wall_time : float
     """
@@ -621,4 +627,68 @@ def solve_box_lp(c, G, g, lower, upper) -> BoxLPResult:
             status = "optimal" if ok else "inaccurate"
         else:
             x = y = None
+    elif backend == "Infeasible":
+        # the claim stands only with a dual ray that proves it on the original data
+        _, has_ray, ray = h.getDualRay()
+        if has_ray:
+            ray = np.asarray(ray, dtype=float) / r  # the multipliers of the unscaled rows
+            residuals, failures, y = box_farkas(G, g, lower, upper, ray)
+            if failures:
+                backend += " (dual ray refuted: " + "; ".join(failures) + ")"
+                y = None
+            else:
+                status = "infeasible"
+        else:
+            backend += " (no dual ray)"
     return BoxLPResult(status, x, y, residuals, backend, time.perf_counter() - t0)
+
+
+def box_farkas(G, g, lower, upper, ray):
+    """Check that ``G x ≥ g, lower ≤ x ≤ upper`` has no solution, from a candidate ray.
+
+    Farkas' lemma for the box: y ≥ 0 with  max over the box of yᵀG x  <  yᵀg  shows that no
+    x in the box has G x ≥ g (it would give yᵀG x ≥ yᵀg).  With v = Gᵀy the maximum is
+    upperᵀv₊ − lowerᵀv₋, so the certificate of `jamcert.opt.checks.farkas_residuals` in
+    the form ``[−G; I; −I] x ≤ [−g; upper; −lower]`` is z = (y, v₊, v₋), stationary by
+    construction.  ``ray`` (HiGHS's dual ray, either sign) is clipped to y ≥ 0, and the
+    value −yᵀg + upperᵀv₊ − lowerᵀv₋ must be negative by more than `FARKAS_MARGIN_RTOL`
+    times the size of its terms, far above its rounding error.
+
+    Parameters
+    ----------
+    G : (m, n) sparse
+    g : (m,) float array
+    lower, upper : (n,) float arrays
+    ray : (m,) float array
+
+    Returns
+    -------
+    residuals : dict
+        Those of `farkas_residuals` and ``farkas_margin`` (−value / size of its terms) of
+        the better sign.
+    failures : list of str
+        Empty when the certificate checks.
+    y : (m,) float array
+        The certificate's row multipliers (≥ 0), normalised to value −1.
+    """
+    G = sp.csr_matrix(G)
+    m, n = G.shape
+    best = None
+    for sign in (1.0, -1.0):
+        y = np.maximum(sign * np.asarray(ray, dtype=float), 0.0)
+        v = G.T @ y
+        vp, vm = np.maximum(v, 0.0), np.maximum(-v, 0.0)
+        value = float(-(g @ y) + upper @ vp - lower @ vm)
+        size = float(np.abs(g) @ y + np.maximum(np.abs(lower), np.abs(upper)) @ (abs(G).T @ y))
+        margin = -value / size if size > 0 else -np.inf
+        if best is None or margin > best[0]:
+            best = (margin, y, vp, vm)
+    margin, y, vp, vm = best
+    Gf = sp.vstack([-G, sp.identity(n), -sp.identity(n)], format="csr")
+    hf = np.concatenate([-g, upper, -lower])
+    residuals, failures, _, z = farkas_residuals(empty_rows(n), np.zeros(0), Gf, hf, np.zeros(0),
+                                                 np.concatenate([y, vp, vm]))
+    residuals["farkas_margin"] = margin
+    if not margin > FARKAS_MARGIN_RTOL:
+        failures.append(f"farkas_margin {margin:.3g} <= FARKAS_MARGIN_RTOL={FARKAS_MARGIN_RTOL:g}")
+    return residuals, failures, z[:m]

@@ -1,0 +1,49 @@
+"""`jamcert.opt.solve.solve_box_lp` (HiGHS called directly): its re-checks, the Farkas check
+of an infeasibility claim included, on hand-made LPs whose answers are known by construction."""
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from jamcert.opt.solve import box_farkas, solve_box_lp
+
+
+def test_feasible_box_lp_optimum():
+    # min −x₁ − x₂ s.t. x₁ + 2x₂ ≥ 1, 0 ≤ x ≤ 1: the optimum is x = (1, 1), value −2
+    res = solve_box_lp(np.array([-1.0, -1.0]), sp.csc_matrix([[1.0, 2.0]]), np.array([1.0]),
+                       np.zeros(2), np.ones(2))
+    assert res.status == "optimal"
+    np.testing.assert_allclose(res.x, [1.0, 1.0], atol=1e-9)
+
+
+@pytest.mark.parametrize("scale", [1.0, 1e-9, 1e6])
+def test_infeasible_box_lp_has_a_verified_certificate(scale):
+    # x₁ + x₂ ≥ 3 with 0 ≤ x ≤ 1: the box gives at most 2; y = 1 is a certificate
+    # (max over the box of x₁ + x₂ = 2 < 3).  ``scale`` multiplies every datum (as the
+    # snap's LPs with bounds ~1e-9).
+    G = sp.csc_matrix([[1.0, 1.0], [1.0, -1.0]])
+    g = scale * np.array([3.0, -5.0])
+    res = solve_box_lp(np.array([1.0, 0.0]), G, g, np.zeros(2), scale * np.ones(2))
+    assert res.status == "infeasible", res.backend_status
+    assert res.x is None
+    y = res.y
+    assert np.all(y >= 0) and y[0] > 0
+    # recomputed here by hand: yᵀG x ≤ yᵀg fails everywhere in the box
+    v = G.T @ y
+    box_max = scale * np.maximum(v, 0.0).sum()
+    assert box_max < y @ g - 1e-6 * abs(y @ g)
+    assert res.residuals["farkas_margin"] > 0.1
+
+
+def test_a_wrong_ray_is_refuted():
+    # feasible (x = (1, 0) meets x₁ + x₂ ≥ 1): no ray can prove infeasibility
+    G = sp.csc_matrix([[1.0, 1.0]])
+    for ray in (np.array([1.0]), np.array([-1.0]), np.array([0.0])):
+        _, failures, _ = box_farkas(G, np.array([1.0]), np.zeros(2), np.ones(2), ray)
+        assert failures
+    # touching, not infeasible: x₁ + x₂ ≥ 2 is met exactly at the corner (margin 0)
+    _, failures, _ = box_farkas(G, np.array([2.0]), np.zeros(2), np.ones(2), np.array([1.0]))
+    assert failures and "farkas_margin" in failures[-1]
+    # and the true certificate passes
+    res, failures, _ = box_farkas(G, np.array([3.0]), np.zeros(2), np.ones(2), np.array([2.0]))
+    assert not failures and res["farkas_margin"] == pytest.approx(1.0 / 5.0)
