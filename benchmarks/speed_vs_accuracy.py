@@ -42,30 +42,44 @@ import argparse
 import os
 import time
 import warnings
-from pathlib import Path
 
 import numba as nb
 import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
-from stability_sphere_point import markdown_table  # noqa: E402  (this folder is on sys.path)
+from stability_common import IMG, markdown_table, pyplot, save_figure, timed  # noqa: E402  (this folder is on sys.path)
 
 from jamcert import certify, scenes
 from jamcert.errors import EnclosureError
 from jamcert.geometry.pw import f_lambda_derivatives, inv_sym, matvec, pw_derivatives, pw_lambda
 from jamcert.opt import lp
 from jamcert.opt.solve import solve_box_lp
-from jamcert.rigidity.spectral import ldl_inertia, null_spaces, sigma_max_estimate, sparse_self_stresses
-from jamcert.tolerances import RANK_RTOL, SPARSE_EIG_FLOOR
+from jamcert.pipeline.margins import sign_class
+from jamcert.rigidity.spectral import (
+    ldl_inertia,
+    ldl_inverse_operator,
+    null_spaces,
+    projected_stress,
+    sigma_max_estimate,
+    sparse_self_stresses,
+)
+from jamcert.tolerances import (
+    BUNDLE_F_MIN,
+    DECISION_BAND,
+    HK_SHIFT_RTOL,
+    HV_EIG_RTOL,
+    RANK_RTOL,
+    SPARSE_EIG_FLOOR,
+)
 from jamcert.verify import certified_lower_bound
 from jamcert.verify.geometry_enclosure import derivative_radii
 from jamcert.verify.matrix_enclosure import PAPER_K, enclose_stiffness_hessian, reference_stiffness
 
-IMG = Path(__file__).resolve().parent.parent / "docs" / "img"
 CACHE = os.path.expanduser("~/.cache/jamcert-bench/sva")
 SUPPORT_RTOL = 1e-6  # f_c > SUPPORT_RTOL·max f counts as carrying force
-MD_SET = (("disks", 100, 1e6), ("ellipses", 100, 1e6), ("spheres", 100, 1e6),
-          ("ellipsoids", 100, 1e4), ("disks", 1000, 1e6), ("ellipses", 1000, 1e4))
+MD_SET = (("disks", 100, 1e6, 1), ("ellipses", 100, 1e6, 1), ("spheres", 100, 1e6, 1),
+          ("ellipsoids", 100, 1e4, 1), ("disks", 1000, 1e6, 1), ("ellipses", 1000, 1e4, 1),
+          ("spheres", 1000, 1e6, 3))  # (shape, N, p, seed): seed 3 is bench_snap's cached spheres
 #: above this many contacts OSQP is not run on LP (13) in the A form (measured here: 12 s at
 #: M = 281 and 68 s at M = 551, for answers that failed the re-check, "inaccurate")
 OSQP_MAX_M = 300
@@ -74,19 +88,13 @@ DENSE_INTERVAL_MAX_NF = 700
 
 
 def _quiet(fn, *a, **kw):
-    """(result, CPU seconds); a raised error is the result."""
-    t = time.process_time()
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        try:
-            out = fn(*a, **kw)
-        except Exception as exc:  # a failing method is a measurement too
-            out = exc
-    return out, time.process_time() - t
+    """(result, CPU seconds); a raised error is the result (a failing method is a measurement)."""
+    out, t, exc = timed(fn, *a, catch=Exception, **kw)
+    return (out if exc is None else exc), t
 
 
 # ------------------------------------------------------------------ packings
-def md_packing(shape, n, pressure, cache=CACHE):
+def md_packing(shape, n, pressure, cache=CACHE, seed=1):
     """(label, packing): the MD packing (bench_snap's generator settings) snapped to contact,
     cached; when the snap refuses (hypostatic ellipses creep, docs/snap.md) the MD packing
     with its contact list as generated (the refusal is cached too)."""
@@ -96,12 +104,12 @@ def md_packing(shape, n, pressure, cache=CACHE):
     from jamcert.io import read_packing, save_packing
     from jamcert.snap import snap_to_contact
 
-    stem = os.path.join(cache, f"{shape}-n{n}-p{pressure:g}-s1")
+    stem = os.path.join(cache, f"{shape}-n{n}-p{pressure:g}-s{seed}")
     label = f"MD {shape} p={pressure:g}"
     if os.path.exists(stem + ".snapped.json"):
         return label + ", snapped", read_packing(stem + ".snapped.json").packing
     os.makedirs(cache, exist_ok=True)
-    p = our_packing(cache, shape, n, pressure, 1)[0]
+    p = our_packing(cache, shape, n, pressure, seed)[0]
     if not os.path.exists(stem + ".nosnap"):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
@@ -122,16 +130,29 @@ def packings(quick, cache=CACHE):
            ("ellipsoid_among_six", 1, scenes.ellipsoid_among_six()),
            ("rectangular_lattice 6x6", 36, scenes.rectangular_lattice(6, 6, alpha=2.0))]
     if not quick:
-        for shape, n, pressure in MD_SET:
-            label, p = md_packing(shape, n, pressure, cache)
+        for shape, n, pressure, seed in MD_SET:
+            label, p = md_packing(shape, n, pressure, cache, seed)
             out.append((label, n, p))
     return out
 
 
-def systems(quick, cache=CACHE):
+#: the lattices stage 4 adds (nx = ny, frozen ring): several self-stresses, N_f = 192 … 2352;
+#: 10 × 10 is the largest whose floppy count (64) the direct SDP takes (SDP_DENSE_MAX_FLOPPY)
+SO_LATTICES = (10, 20, 30)
+
+
+def second_order_packings(quick):
+    """(name, N, packing) that stage 4 adds to the set: rectangular lattices (not in --quick)."""
+    if quick:
+        return []
+    return [(f"rectangular_lattice {nx}x{nx}", (nx - 2) ** 2, scenes.rectangular_lattice(nx, nx, alpha=2.0))
+            for nx in SO_LATTICES]
+
+
+def systems(plist):
     """(name, N, packing, certificate, system, CPU s) per packing (the backbone's A, blocks)."""
     rows = []
-    for name, n, p in packings(quick, cache):
+    for name, n, p in plist:
         c, t = _quiet(certify, p)
         rows.append((name, n, p, c, c.details["system"], t))
     return rows
@@ -482,13 +503,198 @@ def geometry_rows(count, n_hess, seed=0):
     return rows, pair_rows
 
 
-# ------------------------------------------------------------------ charts
-def plot(srows, prows, grows, pairs, img=IMG):
-    import matplotlib
+# ------------------------------------------------------------------ stage 4
+#: dense references (eigh of H_k, the floppy basis by SVD) only up to this N_f
+DENSE_REF_MAX_NF = 2500
+#: the direct (Clarabel) pre-stress SDP only up to this many floppy modes (n⁶: ~24 s at 100)
+SDP_DENSE_MAX_FLOPPY = 70
+#: eigenpairs near the shift asked of shift-invert and LOBPCG (hk_test asks 4)
+N_EIGS = 4
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+
+def eig_residual(M, lam, x, norm_m):
+    """‖M x − λ x‖ / (‖M‖ ‖x‖) of one eigenpair."""
+    return float(np.linalg.norm(M @ x - lam * x) / (norm_m * np.linalg.norm(x)))
+
+
+def second_order_setup(p, c, system):
+    """What stage 4 needs of one packing: A, H(·), the LP (13) stress, bases, H_k and references.
+
+    The stress is the LP (13) one (mean 1): the certificate's with one self-stress, LP (13)
+    on the basis S with several (the SDP and the bundle then look for a better one).
+    k = PAPER_K·max|H(f)|/max|AAᵀ| as in `hk_test`.  The dense references: eigh of H_k and
+    the SVD floppy basis, up to DENSE_REF_MAX_NF.
+    """
+    A = sp.csc_matrix(system.A)
+    nf, m = A.shape
+    (ns, t_svd) = _quiet(null_spaces, A) if nf <= DENSE_REF_MAX_NF else (None, None)
+    S = ns.S if ns is not None else c.details.get("stress_basis")
+    n_ss = S.shape[1] if S is not None else 1
+    if n_ss > 1:
+        f = np.asarray(lp.strict_self_stress(A, S=S, solver="clarabel", find_flex=False).f, float)
+    else:
+        f = np.asarray(c.self_stress, float)
+    f = f * (m / f.sum())
+    H = system.stress_matrix(f)
+    AAt = system.gram()
+    hmax = float(abs(H).max())
+    k = PAPER_K * hmax / float(abs(AAt).max())
+    Hk = (k * AAt - H).tocsc()
+    out = {"A": A, "S": S, "n_ss": n_ss, "f": f, "H": H, "hmax": hmax, "k": k, "Hk": Hk,
+           "AAt": AAt, "ns": ns, "t_svd": t_svd, "nf": nf, "m": m,
+           "n_floppy": None if ns is None else ns.V.shape[1],
+           "shift": -HK_SHIFT_RTOL * hmax, "tol": HV_EIG_RTOL * hmax}
+    if nf <= DENSE_REF_MAX_NF:
+        out["ref_eigs"] = sla.eigvalsh(Hk.toarray())
+        out["norm_hk"] = float(max(abs(out["ref_eigs"][0]), abs(out["ref_eigs"][-1])))
+    else:
+        out["norm_hk"] = sigma_max_estimate(Hk)
+    return out
+
+
+def hk_row_values(d, lam, X):
+    """The claims of an eigen-method on H_k checked against the dense reference."""
+    lam = np.asarray(lam, float)
+    row = {"margin": float(lam.min()),
+           "eig_res": max(eig_residual(d["Hk"], lam[j], X[:, j], d["norm_hk"]) for j in range(lam.size))}
+    ref = d.get("ref_eigs")
+    if ref is not None:
+        # the reference eigenvalue nearest the smallest one claimed (the eigensolvers target
+        # the shift, below which a jammed H_k has nothing)
+        r = float(ref[np.argmin(np.abs(ref - row["margin"]))])
+        row.update({"ref": float(ref[0]), "rel_err": abs(row["margin"] - float(ref[0])) / abs(float(ref[0])),
+                    "nearest_ref_err": abs(row["margin"] - r) / d["norm_hk"]})  # relative to ‖H_k‖
+    return row
+
+
+def lobpcg_hk(Hk, n_eigs=N_EIGS, maxiter=500):
+    """The smallest eigenpairs of H_k by LOBPCG, no preconditioner (as stage 1): (λ, X, its)."""
+    from scipy.sparse.linalg import lobpcg
+
+    X = np.random.default_rng(0).standard_normal((Hk.shape[0], n_eigs))
+    out = lobpcg(Hk, X, largest=False, tol=1e-12, maxiter=maxiter, retLambdaHistory=True)
+    return out[0], out[1], (len(out[2]) if len(out) > 2 else 0)
+
+
+def shift_invert_hk(Hk, shift, n_eigs=N_EIGS):
+    """ARPACK on (H_k − σI)⁻¹ by qdldl (`ldl_inverse_operator`), at every size (no dense cut)."""
+    from scipy.sparse.linalg import eigsh
+
+    n = Hk.shape[0]
+    op = ldl_inverse_operator(Hk, shift)
+    v0 = np.random.default_rng(0).standard_normal(n)
+    return eigsh(Hk, k=min(n_eigs, n - 1), sigma=shift, which="LM", OPinv=op, v0=v0)
+
+
+def stress_margins(d, V, f):
+    """(−λ_max(H_V(f)), λ_min(H_k(f))) of the mean-1 stress f, by dense eigh on matrices
+    assembled anew from f (the re-check of the SDP and the bundle; None where too large)."""
+    f = np.asarray(f, float) * (d["m"] / np.sum(f))
+    H = d["system"].stress_matrix(f)
+    hv = None if V is None else -float(np.linalg.eigvalsh(projected_stress(V, H))[-1])
+    hk = None
+    if d["nf"] <= DENSE_REF_MAX_NF:
+        hk = float(sla.eigvalsh((d["k"] * d["AAt"] - H).toarray(), subset_by_index=[0, 0])[0])
+    return hv, hk
+
+
+def second_order_rows(name, n, p, c, system):
+    """Stage 4 on one packing with floppy modes: H_V, H_k eigen-methods, LDLᵀ inertia, and with
+    several self-stresses the pre-stress SDP against the cutting plane and the bundle."""
+    from jamcert.opt import sdp
+    from jamcert.opt.bundle import maximise_min_eig
+
+    d = second_order_setup(p, c, system)
+    if d["n_floppy"] == 0:
+        return []  # no floppy mode: first order decided, nothing to test at second order
+    d["system"] = system
+    base = {"packing": name, "N": n, "N_f": d["nf"], "n_floppy": d["n_floppy"], "n_ss": d["n_ss"],
+            "k": d["k"]}
+    tol, rows = d["tol"], []
+    ref = d.get("ref_eigs")
+
+    def add(method, t, **kw):
+        row = {**base, "method": method, "t": t, **kw}
+        if row.get("margin") is not None:
+            row["verdict"] = sign_class(row["margin"], tol) or "undecided"
+            if row.get("ref") is not None:
+                row["agrees"] = row["verdict"] == (sign_class(row["ref"], tol) or "undecided")
+        rows.append(row)
+        return row
+
+    ns = d["ns"]
+    V = None if ns is None else ns.V
+    if ref is not None:
+        add("dense eigh H_k (reference)", None, margin=float(ref[0]), ref=float(ref[0]),
+            n_neg=int(np.sum(ref < 0)), n_neg_ref=int(np.sum(ref < DECISION_BAND * tol)))
+    if V is not None:
+        def hv():
+            w, X = np.linalg.eigh(projected_stress(V, d["H"]))
+            return w, X
+        (w, X), t = _quiet(hv)
+        HV = projected_stress(V, d["H"])
+        nrm = max(float(np.abs(w).max()), 1e-300)
+        floppy = float(np.linalg.norm(d["A"].T @ V, 2) / sla.norm(d["A"].toarray(), 2))
+        row = add("H_V = VᵀHV max eig (dense SVD basis)", d["t_svd"] + t, margin=-float(w[-1]),
+                  eig_res=eig_residual(HV, w[-1], X[:, -1], nrm), floppy_res=floppy)
+        if ref is not None:
+            # H_V ≺ 0 ⟺ H_k ≻ 0 for large k, and λ_min(H_k) → −λ_max(H_V) as k → ∞
+            row["ref"] = float(ref[0])
+            row["rel_err"] = abs(row["margin"] - float(ref[0])) / abs(float(ref[0]))
+    res, t = _quiet(shift_invert_hk, d["Hk"], d["shift"])
+    if isinstance(res, Exception):
+        add("H_k shift-invert (eigsh + qdldl)", t, status=type(res).__name__)
+    else:
+        add("H_k shift-invert (eigsh + qdldl)", t, **hk_row_values(d, *res))
+    res, t = _quiet(lobpcg_hk, d["Hk"])
+    if isinstance(res, Exception):
+        add("H_k LOBPCG (no preconditioner)", t, status=type(res).__name__)
+    else:
+        add("H_k LOBPCG (no preconditioner)", t, status=f"{res[2]} iterations",
+            **hk_row_values(d, res[0], res[1]))
+    # the counts of hk_test: below 0 (one stress) and below DECISION_BAND·tol (several)
+    for shift, label in ((0.0, "0"), (DECISION_BAND * tol, "10·tol")):
+        neg, t = _quiet(ldl_inertia, d["Hk"], shift)
+        row = add(f"H_k LDLᵀ inertia below {label} (qdldl)", t, n_neg=neg)
+        if ref is not None:
+            row["n_neg_ref"] = int(np.sum(ref < shift))
+            row["agrees"] = neg == row["n_neg_ref"]
+    if d["n_ss"] > 1:
+        S = d["S"]
+        if V is not None:
+            G = np.stack([projected_stress(V, system.stress_matrix(S[:, q])) for q in range(S.shape[1])])
+            methods = (("direct", "pre-stress SDP direct (Clarabel)"),
+                       ("cutting_plane", "pre-stress SDP cutting plane (sdp.py)"))
+            for method, label in methods:
+                if method == "direct" and d["n_floppy"] > SDP_DENSE_MAX_FLOPPY:
+                    continue
+                r, t = _quiet(sdp.prestress_stability, S, G, method=method)
+                if isinstance(r, Exception) or r.f is None or r.t is None:
+                    add(label, t, status=type(r).__name__ if isinstance(r, Exception) else r.status)
+                    continue
+                hv_ref, hk_ref = stress_margins(d, V, r.f)
+                add(label, t, status=r.status, margin=float(r.t), ref=hv_ref,
+                    rel_err=abs(r.t - hv_ref) / abs(hv_ref), other=hk_ref)
+        f0 = d["f"]
+        w0 = np.linalg.lstsq(S, f0, rcond=None)[0]
+        f_min = min(BUNDLE_F_MIN, 0.5 * float((S @ w0).min()) * d["m"] / float((S @ w0).sum()))
+        r, t = _quiet(maximise_min_eig, system, S, w0, d["k"], f_min=f_min, floor=DECISION_BAND * tol)
+        if isinstance(r, Exception):
+            add("bundle max λ_min(H_k) (bundle.py)", t, status=type(r).__name__)
+        else:
+            hv_ref, hk_ref = stress_margins(d, V, r.f)
+            row = add("bundle max λ_min(H_k) (bundle.py)", t, status=f"{r.status}, {r.iterations} it",
+                      margin=float(r.lam), ref=hk_ref, other=hv_ref)
+            if hk_ref is not None:
+                row["rel_err"] = abs(r.lam - hk_ref) / abs(hk_ref)
+    return rows
+
+
+# ------------------------------------------------------------------ charts
+def plot(srows, prows, grows, pairs, orows=(), img=IMG):
     from matplotlib.colors import LogNorm
+
+    plt = pyplot()
 
     img.mkdir(parents=True, exist_ok=True)
     norm = LogNorm(1, 1000)
@@ -497,14 +703,17 @@ def plot(srows, prows, grows, pairs, img=IMG):
     for q in prows:
         if q["method"].startswith(("rump", "interval")):
             q["shortfall"] = 1.0 - q["ratio"] if q.get("ratio") is not None else 1.0
-    for rows, ycol, ylabel, fname in (
-            (srows, "rel_res", "recomputed ‖Af‖/(‖A‖‖f‖)  (‖AS‖/‖A‖)", "sva_stress.png"),
-            (prows, "shortfall", "1 − certified bound / float λ_min  (1: not proved)", "sva_proofs.png")):
+    charts = [(srows, "rel_res", "recomputed ‖Af‖/(‖A‖‖f‖)  (‖AS‖/‖A‖)", "sva_stress.png"),
+              (prows, "shortfall", "1 − certified bound / float λ_min  (1: not proved)", "sva_proofs.png")]
+    if orows:
+        charts.append((orows, "rel_err", "|margin − dense eigh of the same matrix| / |dense|",
+                       "sva_second_order.png"))
+    for rows, ycol, ylabel, fname in charts:
         fig, ax = plt.subplots(figsize=(8, 5))
         methods = sorted({r["method"] for r in rows if r.get(ycol) is not None})
         marks = "os^vD<>pPX*h"
         for q, mth in enumerate(methods):
-            rs = [r for r in rows if r["method"] == mth and r.get(ycol) is not None and r["t"] > 0]
+            rs = [r for r in rows if r["method"] == mth and r.get(ycol) is not None and (r.get("t") or 0) > 0]
             sc = ax.scatter([r["t"] for r in rs], [max(r[ycol], 1e-18) for r in rs], c=[r["N"] for r in rs],
                             cmap="viridis", norm=norm, marker=marks[q % len(marks)], label=mth, s=30)
         ax.set_xscale("log")
@@ -513,9 +722,7 @@ def plot(srows, prows, grows, pairs, img=IMG):
         ax.set_ylabel(ylabel)
         ax.legend(fontsize=6)
         fig.colorbar(sc, ax=ax, label="N (particles)")
-        fig.tight_layout()
-        fig.savefig(img / fname, dpi=100)
-        plt.close(fig)
+        save_figure(fig, img / fname, dpi=100)
         out.append(img / fname)
     fig, axs = plt.subplots(1, 2, figsize=(11, 4.2), layout="constrained")
     for ax, dim in zip(axs, (2, 3), strict=True):
@@ -553,36 +760,47 @@ def main(argv=None):
     installed = set(cvxpy.installed_solvers())
     solvers = [s for s in ("clarabel", "highs", "osqp", "scs") if s.upper() in installed]
     print(f"cvxpy {cvxpy.__version__}; LP (13) backends: {solvers}\n")
-    srows, prows = [], []
-    sysrows = systems(args.quick, args.cache)
+    srows, prows, orows = [], [], []
+    sysrows = systems(packings(args.quick, args.cache))
+    sorows = systems(second_order_packings(args.quick))
     # warm-up (numba compilation, cvxpy's first canonicalisation) on the first scene, discarded
     name, n, p, c, system, _ = sysrows[0]
     stress_rows(name, n, system.A, solvers)
     proof_rows(name, n, p, c, system)
+    second_order_rows(name, n, p, c, system)
     for name, n, p, c, system, tc in sysrows:
         print(f"{name}: N = {n}, A {system.A.shape}, {c.verdict} (order {c.order}), certify {tc:.2f} s",
               flush=True)
         srows += stress_rows(name, n, system.A, solvers)
         if c.verdict == "jammed" and c.self_stress is not None:
             prows += proof_rows(name, n, p, c, system)
+    for name, n, p, c, system, _ in sysrows + sorows:
+        if c.verdict == "jammed" and c.self_stress is not None:
+            print(f"stage 4, {name}: N_f = {system.A.shape[0]}", flush=True)
+            orows += second_order_rows(name, n, p, c, system)
     fmt = {"t": ".3g", "rel_res": ".1e", "min/max f": ".3g", "value": ".4g", "ratio": ".3g", "k": ".2g",
-           "t_pair": ".2e", "max_err": ".1e"}
+           "t_pair": ".2e", "max_err": ".1e", "margin": ".7g", "ref": ".7g", "rel_err": ".1e",
+           "eig_res": ".1e", "floppy_res": ".1e", "other": ".7g"}
     print("\n## Stage 1: self-stress and null spaces\n")
     print(markdown_table(srows, ["packing", "N", "M", "method", "t", "n_ss", "status", "rel_res",
                                  "min/max f", "support_diff"], fmt))
     print("\n## Stage 2: proofs on H_k\n")
     print(markdown_table(prows, ["packing", "N", "N_f", "enclosed", "k", "method", "t", "proved", "value",
                                  "ratio"], fmt))
+    print("\n## Stage 4: second order\n")
+    print(markdown_table(orows, ["packing", "N", "N_f", "n_floppy", "n_ss", "method", "t", "status",
+                                 "margin", "ref", "rel_err", "eig_res", "floppy_res", "other", "n_neg",
+                                 "n_neg_ref", "verdict", "agrees"], fmt))
     grows, pairs = geometry_rows(24 if args.quick else 200, 4 if args.quick else 30)
     print("\n## Stage 3: geometry (PW contact function) against mpmath at 50 digits\n")
     print(markdown_table(grows, ["pairs", "count", "method", "t_pair", "of", "max_err"], fmt))
     if not args.no_plot:
         # --quick charts go to benchmarks/out/, never over the committed full-run ones
         img = IMG.parent.parent / "benchmarks" / "out" if args.quick else IMG
-        for path in plot(srows, prows, grows, pairs, img):
+        for path in plot(srows, prows, grows, pairs, orows, img):
             print(f"wrote {path}")
     print(f"\n{time.process_time() - t0:.1f} CPU s in all")
-    return srows, prows, grows, pairs
+    return srows, prows, grows, pairs, orows
 
 
 if __name__ == "__main__":

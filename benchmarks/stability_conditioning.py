@@ -27,12 +27,11 @@ Usage: ``PYTHONPATH=src python3 benchmarks/stability_conditioning.py [--quick]``
 
 from __future__ import annotations
 
-import argparse
 import time
 from pathlib import Path
 
 import numpy as np
-from stability_sphere_point import markdown_table, timed_certify  # noqa: E402  (this folder is on sys.path)
+from stability_common import markdown_table, pyplot, quick_parser, save_figure, timed_certify, write_chart  # noqa: E402
 
 from jamcert import scenes
 from jamcert.packing import Packing
@@ -136,11 +135,7 @@ def sweep(quick):
 
 
 def plot(rows, path):
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     fig, axes = plt.subplots(1, 3, figsize=(14, 4.2))
     groups = [("aspect", "aspect ratio α"), ("size", "size ratio R/r"),
               ("near", "δ (normal misses I by)")]
@@ -164,13 +159,11 @@ def plot(rows, path):
         ax.set_xlabel(label)
         ax.legend(fontsize=6)
     axes[0].set_ylabel("cond(A) (nonzero σ), margin, certified bound")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path)
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--quick", action="store_true", help="no MD packings")
+    ap = quick_parser(__doc__, "no MD packings")
     args = ap.parse_args(argv)
     t0 = time.process_time()
     rows = sweep(args.quick)
@@ -183,9 +176,7 @@ def main(argv=None):
     print(f"\nwrong verdicts: {len(wrong)}" + "".join(
         f"\n  {r['study']} x = {r['x']:g}: {r['verdict']}, {r['verdict_rig']} ({r['evidence_rig']})"
         for r in wrong))
-    IMG.mkdir(parents=True, exist_ok=True)
-    plot(rows, IMG / "stability_conditioning.png")
-    print(f"\nwrote {IMG / 'stability_conditioning.png'}; {time.process_time() - t0:.1f} CPU s")
+    write_chart(plot, (rows,), "stability_conditioning.png", t0)
 
 
 if __name__ == "__main__":

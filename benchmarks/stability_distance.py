@@ -28,18 +28,16 @@ only, p = 1e3, 1e6, 1e10); prints markdown tables and writes
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import time
-import warnings
 from pathlib import Path
 
 import numpy as np
-from stability_sphere_point import markdown_table  # noqa: E402  (this folder is on sys.path)
+from stability_common import loglog_slope, markdown_table, pyplot, quick_parser, save_figure, write_chart  # noqa: E402
+from stability_common import timed as timed_call  # noqa: E402
 
 from jamcert import certify
-from jamcert.errors import JamcertError
 from jamcert.geometry import contact_network
 from jamcert.io import atomic_write, json_ready, load_packing, save_packing
 
@@ -91,14 +89,9 @@ def list_keys(contacts):
 
 
 def timed(fn, *a, **kw):
-    t = time.process_time()
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        try:
-            out = fn(*a, **kw)
-        except JamcertError as exc:  # a refusal is a result too
-            return None, time.process_time() - t, f"{type(exc).__name__}: {exc}"
-    return out, time.process_time() - t, None
+    """`stability_common.timed` with the refusal as "Type: message"."""
+    out, t, exc = timed_call(fn, *a, **kw)
+    return out, t, None if exc is None else f"{type(exc).__name__}: {exc}"
 
 
 def verdict_of(c, err):
@@ -159,17 +152,8 @@ def row_for(kind, pressure):
     return row
 
 
-def fit_slope(x, y):
-    """Least-squares slope of log y against log x."""
-    return float(np.polyfit(np.log(np.asarray(x, float)), np.log(np.asarray(y, float)), 1)[0])
-
-
 def plot(rows, path):
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     fig, (ax, bx) = plt.subplots(1, 2, figsize=(11, 4.2))
     for kind, mk in (("disks", "o"), ("ellipses", "s")):
         rs = [r for r in rows if r["kind"] == kind and r.get("gap_median") is not None]
@@ -191,13 +175,11 @@ def plot(rows, path):
     bx.set_xlabel("reduced pressure p (target)")
     bx.set_ylabel("smallest singular value of A (relative)")
     bx.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path)
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--quick", action="store_true", help="disks only, p = 1e3, 1e6, 1e10")
+    ap = quick_parser(__doc__, "disks only, p = 1e3, 1e6, 1e10")
     args = ap.parse_args(argv)
     kinds = ["disks"] if args.quick else list(KINDS)
     exps = [3, 6, 10] if args.quick else range(3, 11)
@@ -212,8 +194,8 @@ def main(argv=None):
         rs = [r for r in rows if r["kind"] == kind and r.get("gap_median", 0) > 0]
         if len(rs) >= 2:
             p, gap, p_final = ([r[k] for r in rs] for k in ("p", "gap_median", "p_final"))
-            print(f"\n{kind}: slope of log(median gap) against log p: {fit_slope(p, gap):.3f} "
-                  f"(against log p_final: {fit_slope(p_final, gap):.3f})")
+            print(f"\n{kind}: slope of log(median gap) against log p: {loglog_slope(p, gap):.3f} "
+                  f"(against log p_final: {loglog_slope(p_final, gap):.3f})")
     print("\n## Approximate stress and verdicts\n")
     print(markdown_table(rows, ["kind", "p", "sigma_min", "sigma_gap", "sigma_min_refnet",
                                 "zero_rtol_refnet", "sigma_gap_refnet", "v_unsnapped", "v_bare",
@@ -225,9 +207,7 @@ def main(argv=None):
                                 "t_cert_snapped"], {**fmt, **dict.fromkeys(
                                     ["md_s", "t_snap", "t_cert", "t_cert_bare", "t_cert_refnet",
                                      "t_cert_snapped"], ".2f")}))
-    IMG.mkdir(parents=True, exist_ok=True)
-    plot(rows, IMG / "stability_distance.png")
-    print(f"\nwrote {IMG / 'stability_distance.png'}; {time.process_time() - t0:.1f} CPU s")
+    write_chart(plot, (rows,), "stability_distance.png", t0)
 
 
 if __name__ == "__main__":

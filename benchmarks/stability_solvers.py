@@ -37,13 +37,12 @@ and writes ``docs/img/stability_solvers.png``.  Times are ``time.process_time``.
 
 from __future__ import annotations
 
-import argparse
 import time
 import warnings
 from pathlib import Path
 
 import numpy as np
-from stability_sphere_point import markdown_table  # noqa: E402  (this folder is on sys.path)
+from stability_common import markdown_table, pyplot, quick_parser, save_figure, write_chart  # noqa: E402
 
 from jamcert import certify, scenes
 from jamcert.opt import lp, sdp
@@ -199,11 +198,7 @@ def sdp_rows(name, S, G):
 
 
 def plot(lrows, srows, path):
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     fig, (ax, bx) = plt.subplots(1, 2, figsize=(11, 4.2))
     marks = {"clarabel": "o", "highs": "s", "osqp": "^", "scs": "v"}
     for (scene, solver) in sorted({(r["scene"], r["solver"]) for r in lrows}):
@@ -225,15 +220,13 @@ def plot(lrows, srows, path):
     bx.set_xlabel("tolerance setting")
     bx.set_ylabel("SDP: |t reported − t recomputed|")
     bx.legend(fontsize=6)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path)
 
 
 def main(argv=None):
     import cvxpy
 
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--quick", action="store_true", help="no MD packing")
+    ap = quick_parser(__doc__, "no MD packing")
     args = ap.parse_args(argv)
     installed = set(cvxpy.installed_solvers())
     solvers = [s for s, name in (("clarabel", "CLARABEL"), ("highs", "HIGHS"), ("osqp", "OSQP"),
@@ -264,9 +257,7 @@ def main(argv=None):
     print(f"\nlying settings: {len(lies)}" + "".join(
         f"\n  {r['scene']}, {r['solver']} at {r['tol']:.0e}: reported {r['reported']}, checked {r['checked']}"
         for r in lies))
-    IMG.mkdir(parents=True, exist_ok=True)
-    plot(lrows, srows, IMG / "stability_solvers.png")
-    print(f"\nwrote {IMG / 'stability_solvers.png'}; {time.process_time() - t0:.1f} CPU s")
+    write_chart(plot, (lrows, srows), "stability_solvers.png", t0)
 
 
 if __name__ == "__main__":

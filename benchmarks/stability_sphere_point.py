@@ -22,57 +22,30 @@ markdown tables and writes ``docs/img/stability_sphere_point.png``.  Times are
 
 from __future__ import annotations
 
-import argparse
 import time
 import warnings
 from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
+from stability_common import (  # this folder is on sys.path
+    IMG,
+    loglog_slope,
+    markdown_table,
+    pyplot,
+    quick_parser,
+    save_figure,
+    timed_certify,
+)
 
-from jamcert import certify, scenes
+from jamcert import scenes
 from jamcert.errors import JamcertError
 from jamcert.packing import Packing
 from jamcert.pipeline.rigorous import prove
 
-IMG = Path(__file__).resolve().parent.parent / "docs" / "img"
-
 #: the scenes' true verdicts, from their constructions (jamcert.scenes)
 TRUTH = {"fig5": "jammed", "fig5_flexible": "not_jammed", "ellipse_among_four": "jammed",
          "md_ellipses": "jammed"}
-
-
-def markdown_table(rows, cols, fmt=None):
-    """Rows (dicts) as a markdown table over ``cols``; ``fmt`` maps a column to a format."""
-    fmt = fmt or {}
-
-    def cell(v, c):
-        if v is None:
-            return "—"
-        if isinstance(v, float):
-            return format(v, fmt.get(c, ".3g"))
-        return str(v)
-
-    out = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
-    out += ["| " + " | ".join(cell(r.get(c), c) for c in cols) + " |" for r in rows]
-    return "\n".join(out)
-
-
-def fit_power(x, y):
-    """Least-squares slope of log|y| against log x (the power of α − 1)."""
-    x, y = np.asarray(x, float), np.abs(np.asarray(y, float))
-    return float(np.polyfit(np.log(x), np.log(y), 1)[0])
-
-
-def timed_certify(p, **kw):
-    t = time.process_time()
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        try:
-            c = certify(p, **kw)
-        except JamcertError as exc:  # a refusal is a result too
-            return None, time.process_time() - t, repr(exc)
-    return c, time.process_time() - t, None
 
 
 def direct_proof(p, c):
@@ -230,11 +203,7 @@ def breaks(rows, name):
 
 
 def chart(rows, path):
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
     colours = {"fig5": "C0", "fig5_flexible": "C1", "ellipse_among_four": "C2", "md_ellipses": "C3"}
     for name, col in colours.items():
@@ -261,15 +230,11 @@ def chart(rows, path):
     axes[1].set_ylabel("CPU s, certify(rigorous=True)")
     axes[1].set_title("time")
     axes[1].legend(fontsize=7)
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="decades only, scenes only")
+    ap = quick_parser(__doc__, "decades only, scenes only")
     ap.add_argument("--out", default=str(IMG / "stability_sphere_point.png"))
     args = ap.parse_args(argv)
     step = 1.0 if args.quick else 0.5
@@ -307,7 +272,7 @@ def main(argv=None):
             for key, cut in (("power_all", 1.0), ("power_eps<=1e-2", 1e-2), ("power_eps<=1e-4", 1e-4)):
                 lo = [r for r in rs if r["eps"] <= cut]
                 ok = len(lo) >= 2
-                fit[key] = fit_power([r["eps"] for r in lo], [r["max_eig_HV"] for r in lo]) if ok else None
+                fit[key] = loglog_slope([r["eps"] for r in lo], [r["max_eig_HV"] for r in lo]) if ok else None
             fits.append(fit)
     print(markdown_table(fits, ["scene", "power_all", "power_eps<=1e-2", "power_eps<=1e-4", "range"],
                          {"power_all": ".3f", "power_eps<=1e-2": ".3f", "power_eps<=1e-4": ".3f"}))

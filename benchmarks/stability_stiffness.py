@@ -28,7 +28,6 @@ Times are ``time.process_time``.
 
 from __future__ import annotations
 
-import argparse
 import os
 import sys
 import time
@@ -39,15 +38,13 @@ import numpy as np
 import scipy.sparse.linalg as spla
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from stability_sphere_point import markdown_table  # noqa: E402  (this folder is on sys.path)
+from stability_common import IMG, markdown_table, pyplot, quick_parser, save_figure  # noqa: E402
 
 from jamcert import certify, scenes  # noqa: E402
 from jamcert.rigidity.spectral import ldl_inertia, ldl_inverse_operator  # noqa: E402
 from jamcert.tolerances import HK_SHIFT_RTOL  # noqa: E402
 from jamcert.verify import choose_k, prove_jammed, reference_stiffness  # noqa: E402
 from jamcert.verify.geometry_enclosure import derivative_radii  # noqa: E402
-
-IMG = Path(__file__).resolve().parent.parent / "docs" / "img"
 
 
 def md_ellipses(n=100, seed=1):
@@ -225,11 +222,7 @@ def windows(info, rows):
 def chart(results, path):
     """Row 1: λ_min(H_k) by each method; row 2: its relative error against the reference
     (dense where no reference) and the loss 1 − certified/λ_min of the proofs."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     n = len(results)
     fig, axes = plt.subplots(2, n, figsize=(4.0 * n, 7.0), squeeze=False, sharex=True)
     for col, (info, rows) in enumerate(results):
@@ -268,15 +261,11 @@ def chart(results, path):
     axes[1][0].set_ylabel("relative error / loss of the proof")
     axes[0][0].legend(fontsize=6)
     axes[1][0].legend(fontsize=6)
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    save_figure(fig, path, dpi=100)
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="the two one-ellipse scenes only")
+    ap = quick_parser(__doc__, "the two one-ellipse scenes only")
     ap.add_argument("--out", default=str(IMG / "stability_stiffness.png"))
     args = ap.parse_args(argv)
     # Fig. 5 near the sphere point: a margin of 3.6e-6 under entries of order k

@@ -104,3 +104,70 @@ def test_newton_bisection_and_float_derivatives_agree_with_mpmath_to_the_stated_
             assert e["err_hess"] < HESS_REL, e
     agree = [r for r in rows if r["method"] == "λ* Newton vs bisection"]
     assert len(agree) == 2 and all(r["max_err"] < LAMBDA_AGREE for r in agree)
+
+
+# ------------------------------------------------------------------ stage 4
+#: the bounds docs/speed_vs_accuracy.md states for stage 4
+SDP_RECHECK_REL = 1e-10  # the SDP's t against −λ_max(H_V(f)) recomputed from f
+BUNDLE_RECHECK_REL = 1e-8  # the bundle's λ against dense λ_min(H_k(f))
+BUNDLE_VS_SDP_REL = 1e-3  # the bundle's λ_min(H_k) below the SDP's t* by at most this
+K_LIMIT_REL = 1e-5  # −λ_max(H_V) against λ_min(H_k) at k = PAPER_K·k_ref (an O(1/k) gap)
+
+
+@pytest.fixture(scope="module")
+def lattice_rows():
+    """Stage 4 on the 6 × 6 lattice: eight self-stresses, the LP (13) stress not enough."""
+    p = scenes.rectangular_lattice(6, 6, alpha=2.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        c = certify(p)
+        system = c.details["system"]
+        d = sva.second_order_setup(p, c, system)
+        rows = sva.second_order_rows("lattice", 36, p, c, system)
+    return d, {r["method"]: r for r in rows}
+
+
+def test_sdp_and_bundle_margins_agree_with_the_dense_recheck(lattice_rows):
+    d, rows = lattice_rows
+    assert d["n_ss"] == 8
+    direct = rows["pre-stress SDP direct (Clarabel)"]
+    cut = rows["pre-stress SDP cutting plane (sdp.py)"]
+    bundle = rows["bundle max λ_min(H_k) (bundle.py)"]
+    for r in (direct, cut):
+        assert r["margin"] > 0 and r["rel_err"] < SDP_RECHECK_REL, r
+        # its stress blocks H_k too (the dense λ_min of H_k(f), the other column)
+        assert r["other"] == pytest.approx(r["margin"], rel=K_LIMIT_REL)
+    assert cut["margin"] == pytest.approx(direct["margin"], rel=1e-7)
+    assert bundle["rel_err"] < BUNDLE_RECHECK_REL, bundle
+    # λ_min(H_k(f)) ≤ −λ_max(H_V(f)) (Rayleigh on the floppy space) ≤ t*
+    assert bundle["margin"] <= direct["margin"] * (1 + 1e-9)
+    assert bundle["margin"] > direct["margin"] * (1 - BUNDLE_VS_SDP_REL)
+    assert all(r["verdict"] == "positive" and r["agrees"] for r in (direct, cut, bundle))
+
+
+def test_the_lp13_stress_fails_on_the_lattice_and_every_eigen_method_says_so(lattice_rows):
+    d, rows = lattice_rows
+    ref = d["ref_eigs"]
+    np.testing.assert_allclose(ref, np.linalg.eigvalsh(d["Hk"].toarray()), rtol=0, atol=1e-9 * d["norm_hk"])
+    hv = rows["H_V = VᵀHV max eig (dense SVD basis)"]
+    assert hv["margin"] < 0 and abs(hv["margin"] - ref[0]) < K_LIMIT_REL * abs(ref[0])
+    assert hv["eig_res"] < 1e-12 and hv["floppy_res"] < 1e-12
+    si = rows["H_k shift-invert (eigsh + qdldl)"]
+    assert si["verdict"] == "negative" and si["agrees"] and si["eig_res"] < 1e-10
+    # shift-invert finds an eigenvalue near its shift (to rounding, ~eps‖H_k‖), not λ_min
+    assert si["nearest_ref_err"] < 1e-13
+    assert si["rel_err"] > 0.5
+
+
+def test_the_inertia_count_equals_the_number_of_negative_dense_eigenvalues(lattice_rows):
+    from jamcert.rigidity.spectral import ldl_inertia
+
+    d, rows = lattice_rows
+    ref = d["ref_eigs"]
+    row = rows["H_k LDLᵀ inertia below 10·tol (qdldl)"]
+    assert row["n_neg"] == row["n_neg_ref"] == int(np.sum(ref < 10 * d["tol"])) > 0
+    # and at shifts in the middle of spectral gaps, where rounding cannot decide
+    gaps = np.flatnonzero(np.diff(ref[:16]) > 0.05 * d["hmax"])
+    assert gaps.size >= 3
+    for j in gaps[:4]:
+        assert ldl_inertia(d["Hk"], 0.5 * (ref[j] + ref[j + 1])) == j + 1
