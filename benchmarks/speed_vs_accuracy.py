@@ -508,6 +508,9 @@ def geometry_rows(count, n_hess, seed=0):
 DENSE_REF_MAX_NF = 2500
 #: the direct (Clarabel) pre-stress SDP only up to this many floppy modes (n⁶: ~24 s at 100)
 SDP_DENSE_MAX_FLOPPY = 70
+#: the cutting plane of sdp.py only up to this many floppy modes: on the 30 × 30 lattice (784)
+#: it took 71 CPU s and stopped "inaccurate" at t = 2.13, where the bundle found 3.02 in 1.6 s
+SDP_CP_MAX_FLOPPY = 400
 #: eigenpairs near the shift asked of shift-invert and LOBPCG (hk_test asks 4)
 N_EIGS = 4
 
@@ -542,7 +545,8 @@ def second_order_setup(p, c, system):
     Hk = (k * AAt - H).tocsc()
     out = {"A": A, "S": S, "n_ss": n_ss, "f": f, "H": H, "hmax": hmax, "k": k, "Hk": Hk,
            "AAt": AAt, "ns": ns, "t_svd": t_svd, "nf": nf, "m": m,
-           "n_floppy": None if ns is None else ns.V.shape[1],
+           # rank-nullity (N_f − rank A = N_f − M + n_ss) where no dense basis is computed
+           "n_floppy": nf - m + c.n_stresses if ns is None else ns.V.shape[1],
            "shift": -HK_SHIFT_RTOL * hmax, "tol": HV_EIG_RTOL * hmax}
     if nf <= DENSE_REF_MAX_NF:
         out["ref_eigs"] = sla.eigvalsh(Hk.toarray())
@@ -666,7 +670,8 @@ def second_order_rows(name, n, p, c, system):
             methods = (("direct", "pre-stress SDP direct (Clarabel)"),
                        ("cutting_plane", "pre-stress SDP cutting plane (sdp.py)"))
             for method, label in methods:
-                if method == "direct" and d["n_floppy"] > SDP_DENSE_MAX_FLOPPY:
+                cap = SDP_DENSE_MAX_FLOPPY if method == "direct" else SDP_CP_MAX_FLOPPY
+                if d["n_floppy"] > cap:
                     continue
                 r, t = _quiet(sdp.prestress_stability, S, G, method=method)
                 if isinstance(r, Exception) or r.f is None or r.t is None:

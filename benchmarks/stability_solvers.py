@@ -201,25 +201,20 @@ def plot(lrows, srows, path):
     plt = pyplot()
     fig, (ax, bx) = plt.subplots(1, 2, figsize=(11, 4.2))
     marks = {"clarabel": "o", "highs": "s", "osqp": "^", "scs": "v"}
-    for (scene, solver) in sorted({(r["scene"], r["solver"]) for r in lrows}):
-        rs = [r for r in lrows if r["scene"] == scene and r["solver"] == solver and r.get("rel_Af")]
-        ax.loglog([r["tol"] for r in rs], [max(r["rel_Af"], 1e-17) for r in rs], marks[solver] + "-",
-                  label=f"{solver}, {scene}", ms=4, lw=0.8)
-    ax.loglog([1e-10, 1e-3], [1e-10, 1e-3], "k--", lw=0.8, label="= setting")
-    ax.invert_xaxis()
-    ax.set_xlabel("tolerance setting")
-    ax.set_ylabel("LP (13): recomputed ‖Af‖/(‖A‖‖f‖)")
-    ax.legend(fontsize=5)
-    for (scene, solver) in sorted({(r["scene"], r["solver"]) for r in srows}):
-        rs = [r for r in srows
-              if r["scene"] == scene and r["solver"] == solver and r.get("t_err") is not None]
-        bx.loglog([r["tol"] for r in rs], [max(r["t_err"], 1e-17) for r in rs], marks[solver] + "-",
-                  label=f"{solver}, {scene}", ms=4, lw=0.8)
-    bx.loglog([1e-10, 1e-3], [1e-10, 1e-3], "k--", lw=0.8, label="= setting")
-    bx.invert_xaxis()
-    bx.set_xlabel("tolerance setting")
-    bx.set_ylabel("SDP: |t reported − t recomputed|")
-    bx.legend(fontsize=6)
+    # the LP's rows count when rel_Af is nonzero, the SDP's when t_err exists (as before)
+    for axis, rows, col, ylabel, size in (
+            (ax, lrows, "rel_Af", "LP (13): recomputed ‖Af‖/(‖A‖‖f‖)", 5),
+            (bx, srows, "t_err", "SDP: |t reported − t recomputed|", 6)):
+        for (scene, solver) in sorted({(r["scene"], r["solver"]) for r in rows}):
+            rs = [r for r in rows if r["scene"] == scene and r["solver"] == solver
+                  and (r.get(col) if col == "rel_Af" else r.get(col) is not None)]
+            axis.loglog([r["tol"] for r in rs], [max(r[col], 1e-17) for r in rs], marks[solver] + "-",
+                        label=f"{solver}, {scene}", ms=4, lw=0.8)
+        axis.loglog([1e-10, 1e-3], [1e-10, 1e-3], "k--", lw=0.8, label="= setting")
+        axis.invert_xaxis()
+        axis.set_xlabel("tolerance setting")
+        axis.set_ylabel(ylabel)
+        axis.legend(fontsize=size)
     save_figure(fig, path)
 
 
