@@ -1,4 +1,4 @@
-"""Speed against accuracy, three stages (issue 15, item 1; docs/speed_vs_accuracy.md).
+"""Speed against accuracy, four stages (issue 15, item 1; docs/speed_vs_accuracy.md).
 
 The competing methods of each stage run on the same packings in one run, and each answer's
 accuracy is recomputed here, never taken from the method:
@@ -25,13 +25,23 @@ accuracy is recomputed here, never taken from the method:
    against mpmath at 50 digits (λ* by mpmath's root finder; the derivatives of
    ζ(x) = F(λ*(x), x) − 1 by the envelope theorem, ∇ζ = F_x and
    ∇²ζ = F_xx − F_xλ F_λx / F_λλ, from central differences of F at 50 digits).
+4. **Second order** (Sec. V.B, VI.A–B), on every jammed packing with floppy modes and on
+   10 × 10 … 30 × 30 rectangular lattices, for the LP (13) stress: −λ_max(H_V) with V from
+   the dense SVD; the eigenvalues of H_k = k A Aᵀ − H(f) nearest the shift of `hk_test` by
+   ARPACK shift-invert (qdldl), the smallest by unpreconditioned LOBPCG, and the LDLᵀ
+   counts below 0 and below DECISION_BAND·tol; with several self-stresses the pre-stress
+   SDP (`jamcert.opt.sdp`, direct and cutting plane) against the bundle
+   (`jamcert.opt.bundle.maximise_min_eig`).  Accuracy: against dense eigh of the same
+   matrix (for the SDP and the bundle: of H_V(f), H_k(f) assembled anew from the returned
+   f), eigenpair residuals, and the verdict by the margins rule.
 
 Packings: scenes fig5, ellipse_among_four, sphere_among_four, ellipsoid_among_six, the
 6 × 6 rectangular lattice, and MD packings (`jamcert.md.generate_packing`, snapped to
-contact) of disks and ellipses at N = 100 and 1000, spheres and ellipsoids at N = 100,
-cached in ``~/.cache/jamcert-bench/sva`` (``--cache``).  ``--quick``: the scenes only and
-fewer geometry pairs.  Usage: ``PYTHONPATH=src python3 benchmarks/speed_vs_accuracy.py
-[--quick]``; prints markdown tables and writes ``docs/img/sva_{stress,proofs,geometry}.png``
+contact) of disks and ellipses at N = 100 and 1000, spheres at N = 100 and 1000 and
+ellipsoids at N = 100, cached in ``~/.cache/jamcert-bench/sva`` (``--cache``).
+``--quick``: the scenes only and fewer geometry pairs.  Usage: ``PYTHONPATH=src python3
+benchmarks/speed_vs_accuracy.py [--quick]``; prints markdown tables and writes
+``docs/img/sva_{stress,proofs,second_order,geometry}.png``
 (with ``--quick``: ``benchmarks/out/``).
 Times are ``time.process_time`` (CPU seconds of this process, shared cores).
 """
@@ -515,6 +525,13 @@ SDP_CP_MAX_FLOPPY = 400
 N_EIGS = 4
 
 
+def margin_error(value, ref, tol):
+    """|value − ref| / max(|ref|, tol): relative, except that an error below the zero
+    tolerance ``tol`` of the decision (HV_EIG_RTOL·max|H|) counts against tol, not against a
+    reference that is itself zero."""
+    return abs(value - ref) / max(abs(ref), tol)
+
+
 def eig_residual(M, lam, x, norm_m):
     """‖M x − λ x‖ / (‖M‖ ‖x‖) of one eigenpair."""
     return float(np.linalg.norm(M @ x - lam * x) / (norm_m * np.linalg.norm(x)))
@@ -566,7 +583,7 @@ def hk_row_values(d, lam, X):
         # the reference eigenvalue nearest the smallest one claimed (the eigensolvers target
         # the shift, below which a jammed H_k has nothing)
         r = float(ref[np.argmin(np.abs(ref - row["margin"]))])
-        row.update({"ref": float(ref[0]), "rel_err": abs(row["margin"] - float(ref[0])) / abs(float(ref[0])),
+        row.update({"ref": float(ref[0]), "rel_err": margin_error(row["margin"], float(ref[0]), d["tol"]),
                     "nearest_ref_err": abs(row["margin"] - r) / d["norm_hk"]})  # relative to ‖H_k‖
     return row
 
@@ -608,9 +625,10 @@ def second_order_rows(name, n, p, c, system):
     from jamcert.opt import sdp
     from jamcert.opt.bundle import maximise_min_eig
 
+    nf, m = system.A.shape
+    if nf - m + c.n_stresses == 0:  # rank-nullity: no floppy mode, nothing at second order
+        return []
     d = second_order_setup(p, c, system)
-    if d["n_floppy"] == 0:
-        return []  # no floppy mode: first order decided, nothing to test at second order
     d["system"] = system
     base = {"packing": name, "N": n, "N_f": d["nf"], "n_floppy": d["n_floppy"], "n_ss": d["n_ss"],
             "k": d["k"]}
@@ -644,7 +662,7 @@ def second_order_rows(name, n, p, c, system):
         if ref is not None:
             # H_V ≺ 0 ⟺ H_k ≻ 0 for large k, and λ_min(H_k) → −λ_max(H_V) as k → ∞
             row["ref"] = float(ref[0])
-            row["rel_err"] = abs(row["margin"] - float(ref[0])) / abs(float(ref[0]))
+            row["rel_err"] = margin_error(row["margin"], float(ref[0]), tol)
     res, t = _quiet(shift_invert_hk, d["Hk"], d["shift"])
     if isinstance(res, Exception):
         add("H_k shift-invert (eigsh + qdldl)", t, status=type(res).__name__)
@@ -679,7 +697,7 @@ def second_order_rows(name, n, p, c, system):
                     continue
                 hv_ref, hk_ref = stress_margins(d, V, r.f)
                 add(label, t, status=r.status, margin=float(r.t), ref=hv_ref,
-                    rel_err=abs(r.t - hv_ref) / abs(hv_ref), other=hk_ref)
+                    rel_err=margin_error(r.t, hv_ref, tol), other=hk_ref)
         f0 = d["f"]
         w0 = np.linalg.lstsq(S, f0, rcond=None)[0]
         f_min = min(BUNDLE_F_MIN, 0.5 * float((S @ w0).min()) * d["m"] / float((S @ w0).sum()))
@@ -691,7 +709,7 @@ def second_order_rows(name, n, p, c, system):
             row = add("bundle max λ_min(H_k) (bundle.py)", t, status=f"{r.status}, {r.iterations} it",
                       margin=float(r.lam), ref=hk_ref, other=hv_ref)
             if hk_ref is not None:
-                row["rel_err"] = abs(r.lam - hk_ref) / abs(hk_ref)
+                row["rel_err"] = margin_error(r.lam, hk_ref, tol)
     return rows
 
 
@@ -711,7 +729,7 @@ def plot(srows, prows, grows, pairs, orows=(), img=IMG):
     charts = [(srows, "rel_res", "recomputed ‖Af‖/(‖A‖‖f‖)  (‖AS‖/‖A‖)", "sva_stress.png"),
               (prows, "shortfall", "1 − certified bound / float λ_min  (1: not proved)", "sva_proofs.png")]
     if orows:
-        charts.append((orows, "rel_err", "|margin − dense eigh of the same matrix| / |dense|",
+        charts.append((orows, "rel_err", "|margin − dense eigh| / max(|dense|, zero tol)",
                        "sva_second_order.png"))
     for rows, ycol, ylabel, fname in charts:
         fig, ax = plt.subplots(figsize=(8, 5))
