@@ -33,6 +33,9 @@ def test_infeasible_box_lp_has_a_verified_certificate(scale):
     box_max = scale * np.maximum(v, 0.0).sum()
     assert box_max < y @ g - 1e-6 * abs(y @ g)
     assert res.residuals["farkas_margin"] > 0.1
+    # unchecked (the snap's setting), the same claim is an error, as before the check
+    assert solve_box_lp(np.array([1.0, 0.0]), G, g, np.zeros(2), scale * np.ones(2),
+                        farkas=False).status == "error"
 
 
 def test_a_wrong_ray_is_refuted():

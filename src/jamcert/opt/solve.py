@@ -519,7 +519,7 @@ class BoxLPResult:
         residuals (``residuals``) are within `PRIMAL_RTOL` / `DUAL_RTOL`; "infeasible"
         only when HiGHS reports ``Infeasible`` *and* its dual ray passes `box_farkas`
         on the original data (``y`` is then the certificate); any other answer, a
-        refuted infeasibility claim included, is "error".
+        refuted or unchecked (``farkas=False``) infeasibility claim included, is "error".
     x : (n,) float array or None
     y : (m,) float array or None
         Multipliers of the rows ``G x ≥ g`` (≥ 0 at a minimum: c = Gᵀ y + z), or the
@@ -542,7 +542,7 @@ class BoxLPResult:
     wall_time: float
 
 
-def solve_box_lp(c, G, g, lower, upper) -> BoxLPResult:
+def solve_box_lp(c, G, g, lower, upper, *, farkas=True) -> BoxLPResult:
     """min cᵀx  s.t.  G x ≥ g,  lower ≤ x ≤ upper, by HiGHS called directly (no cvxpy: the
     snap's LP chain solves tens of sparse LPs with thousands of rows, where cvxpy's
     canonicalisation would cost more than the simplex), with the answer re-checked.
@@ -553,6 +553,11 @@ def solve_box_lp(c, G, g, lower, upper) -> BoxLPResult:
     G : (m, n) sparse
     g : (m,) float array
     lower, upper : (n,) float arrays (finite)
+    farkas : bool
+        Ask HiGHS for its dual ray after an ``Infeasible`` and check it (`box_farkas`).
+        The ray costs a second solve (5 s after a 0.2 s solve on LP (13) of 1000 MD
+        ellipses, docs/speed_vs_accuracy.md); a caller that treats "infeasible" as "error"
+        anyway (the snap's LP chain) passes False and gets "error".
 
     Returns
     -------
@@ -627,7 +632,7 @@ def solve_box_lp(c, G, g, lower, upper) -> BoxLPResult:
             status = "optimal" if ok else "inaccurate"
         else:
             x = y = None
-    elif backend == "Infeasible":
+    elif backend == "Infeasible" and farkas:
         # the claim stands only with a dual ray that proves it on the original data
         _, has_ray, ray = h.getDualRay()
         if has_ray:

@@ -205,17 +205,19 @@ def _lp_step(current, dof, unit, grow, net, ell, penalised=True):
     A = system.A.tocsc()
     c = size_derivative(current, net, grow)
     n = A.shape[0]
+    # farkas=False: an infeasible LP is a failed step here like any other non-optimal one,
+    # and HiGHS's dual ray would cost a second solve
     if not penalised:  # the multipliers alone: those of a vertex, a self-stress exactly
         G = sp.hstack([A.T, sp.csc_matrix(c[:, None])], format="csc")
         bound = np.concatenate([ell * unit, [ell]])
-        res = solve_box_lp(np.r_[np.zeros(n), -1.0], G, -net.zeta, -bound, bound)
+        res = solve_box_lp(np.r_[np.zeros(n), -1.0], G, -net.zeta, -bound, bound, farkas=False)
         return (None if res.status != "optimal" else (res.x[:n], float(res.x[n]), res.y)), res
     G = sp.hstack([A.T, -A.T, sp.csc_matrix(c[:, None])], format="csc")
     penalty = LP_MOVE_PENALTY / (max(n, 1) * unit)
     cost = np.concatenate([penalty, penalty, [-1.0]])
     upper = np.concatenate([ell * unit, ell * unit, [ell]])
     lower = np.concatenate([np.zeros(2 * n), [-ell]])
-    res = solve_box_lp(cost, G, -net.zeta, lower, upper)
+    res = solve_box_lp(cost, G, -net.zeta, lower, upper, farkas=False)
     if res.status != "optimal":
         return None, res
     return (res.x[:n] - res.x[n:2 * n], float(res.x[2 * n]), res.y), res
