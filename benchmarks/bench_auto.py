@@ -22,7 +22,7 @@ moved `SPARSE_FIRST_DOF`; seed 4 was added after that change.  MD packings come 
 ``~/.cache/jamcert-bench/{sva,auto}``.
 
 Usage: ``PYTHONPATH=src python3 benchmarks/bench_auto.py [--quick] [--set tuned|held-out|both]``
-(``--quick``: scenes only, ~10 CPU s).  Prints one markdown table per set and a summary;
+(``--quick``: scenes and small lattices, ~20 s).  Prints one markdown table per set and a summary;
 exits 1 when a claim fails.
 """
 
@@ -38,7 +38,7 @@ import sys  # noqa: E402
 import warnings  # noqa: E402
 
 from speed_vs_accuracy import md_packing, packings  # noqa: E402  (this folder is on sys.path)
-from stability_sphere_point import markdown_table, timed_certify  # noqa: E402
+from stability_common import markdown_table, timed_certify  # noqa: E402
 
 from jamcert import scenes  # noqa: E402
 
