@@ -13,8 +13,12 @@
    pre-stress SDP.  Large packings decide on H_k = k A Aᵀ − H(f) instead.
 5. ``jammed`` with ``rigorous=True``: the proof of `rigorous.attach_proof`.
 
-Each stage returns a frozen record (`stages`); the `Stopwatch` is the only object passed
-along that changes.
+``method`` chooses the route of steps 2–4 (`routes`): dense, sparse, or "auto", which
+picks by N_f and falls back to the next LP backend or to the dense route when a route
+fails; ``checks.route`` records what ran.
+
+Each stage returns a frozen record (`stages`); the `Stopwatch` (timings and fallbacks) is
+the only object passed along that changes.
 
 Sign convention (docs/architecture.md, "Signs"): the *largest* eigenvalue of H_V decides.
 """
