@@ -214,3 +214,13 @@ def test_a_sparse_inconclusive_goes_to_dense_unless_dense_would_repeat_it(monkey
     fb = cert.checks["route"]["fallbacks"]
     assert [(f["stage"], f["tried"], f["then"]) for f in fb] == [("second_order", "sparse", "dense")]
     assert "zero within tolerance" in fb[0]["why"]
+
+
+def test_a_decided_no_flex_is_not_asked_again(monkeypatch):
+    """LP (14) 'optimal' with no strict flex is an answer, not a failure: no other backend."""
+    wrapped, calls = _failing(lp.flex_strict_on_set, "clarabel",
+                              lambda r: replace(r, found=False, q=None, status="optimal"))
+    monkeypatch.setattr(lp, "flex_strict_on_set", wrapped)
+    cert = certify(scene("three_contacts_nonconcurrent"))
+    assert cert.verdict == "inconclusive" and "LP (14) found no strict flex" in cert.reason
+    assert calls == ["clarabel"] and cert.checks["route"]["fallbacks"] == []

@@ -268,9 +268,9 @@ def first_order_flex(backbone: Backbone, system, reason, *, solver, clock, solve
 
     ``reason`` says why there is no usable self-stress; the outcome is ``not_jammed``
     (order 1, witness) when the flex passes `find_witness`, else ``inconclusive``.  While
-    LP (14) finds no flex or its flex fails the motion check, the next of ``solvers``
-    (default ``(solver,)``) is tried — another backend returns another point of the flex
-    cone (interior point against vertex) — and the switch is logged on ``clock``.
+    LP (14) ends undecided (inaccurate, error) or its flex fails the motion check, the next
+    of ``solvers`` (default ``(solver,)``) is tried — another backend returns another point
+    of the flex cone (interior point against vertex) — and the switch is logged on ``clock``.
     """
     from ..opt import lp
 
@@ -295,6 +295,8 @@ def first_order_flex(backbone: Backbone, system, reason, *, solver, clock, solve
             why = "the LP (14) flex failed the motion check"
         else:
             why = f"LP (14) found no strict flex ({res.status}: {res.message})"
+            if res.status in ("optimal", "infeasible"):
+                break  # a decided "no strict flex": another backend would say the same
         if n_try + 1 < len(backends):
             clock.fell_back("lp14", backend, backends[n_try + 1], why)
     return inconclusive(1, reason + f", but {why}", checks)
