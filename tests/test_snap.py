@@ -4,6 +4,7 @@ import json
 
 import numpy as np
 import pytest
+from naive import naive_canonical, naive_pair_zetas
 
 from jamcert import certify
 from jamcert.cli import main
@@ -112,28 +113,48 @@ def test_canonical_scenes_snap_back(name):
 
 
 @pytest.fixture(scope="module")
-def md_ellipses():
-    from jamcert.md import generate_packing
+def md_ellipses(md_binary_ellipses):
+    """The seed-1 MD packing of the engine's default (conftest.md_binary_ellipses)."""
+    return md_binary_ellipses(None, 1)
 
-    return generate_packing(40, 2, ratio=1.5, mixture="binary", target_pressure=1e6, rng=1)
 
-
-def test_md_ellipse_packing_snaps_to_a_jammed_packing(md_ellipses):
-    packing, contacts, forces, stats = md_ellipses
+def test_md_ellipse_packing_snaps_to_a_jammed_packing(md_snap_case):
+    """MD packings of 40 binary ellipses at p = 10⁶ (several seeds, the stored-direction
+    bound on and off: conftest.MD_SNAP_CASES) snap to a jammed packing.  How many contacts
+    the MD list misses or has too many depends on the trajectory (a weak contact may be
+    open at 10⁻³ at p = 10⁶), so the test checks the snap's own accounting of them."""
+    packing, contacts, forces, stats = md_snap_case
     res = snap_to_contact(packing, forces=forces)
     out = res.packing
     # every contact touches (independent scalar kernel), nothing else touches or overlaps
     assert np.abs(exact_zeta(out)).max() <= 1e-13
     assert res.min_other_zeta is not None and res.min_other_zeta > 1e-8
-    assert len(out.contacts) == len(contacts) and not res.dropped and not res.added
+    z = naive_pair_zetas(out, reach=1, cutoff=1.5)  # every pair and image, brute force
+    listed = {naive_canonical(*c) for c in out.contacts}
+    assert len(listed) == len(out.contacts)
+    assert min(v for k, v in z.items() if k not in listed) > 1e-8
+    # the contacts out are those in, less the dropped, plus the added: the added pairs
+    # touch now (listed above) and were not listed, the dropped are open and were listed
+    given = {naive_canonical(*c) for c in contacts}
+    dropped = {naive_canonical(*c) for c in res.dropped}
+    added = {naive_canonical(*c) for c in res.added}
+    assert dropped <= given and not added & given
+    assert listed == (given - dropped) | added
+    assert all(z[k] > 1e-8 for k in dropped)
+    assert len(dropped) + len(added) <= 0.05 * len(given)  # the MD list is nearly right
     # the multipliers are a strictly positive self-stress of the snapped A ...
     system = assemble(out, contact_network(out), dof_model(out))
     f = res.forces
     assert f.min() > 0
     assert np.linalg.norm(system.A @ f) <= 1e-12 * np.linalg.norm(abs(system.A) @ f)
-    # ... and agree with the MD forces (time-averaged momentum transfer)
-    corr = f @ forces / np.linalg.norm(f) / np.linalg.norm(forces)
-    assert corr > 0.99
+    # ... and agree with the MD forces (time-averaged momentum transfer) on the contacts
+    # both have
+    md_force = {naive_canonical(*c): fk for c, fk in zip(contacts, forces)}
+    both = [k for k, c in enumerate(out.contacts) if naive_canonical(*c) in md_force]
+    assert len(both) == len(given - dropped)
+    fs = f[both]
+    fm = np.array([md_force[naive_canonical(*out.contacts[k])] for k in both])
+    assert fs @ fm / np.linalg.norm(fs) / np.linalg.norm(fm) > 0.99
     # a small correction: sizes grow by O(1/p), particles move along floppy modes
     assert 1.0 < res.scale < 1.0 + 1e-4
     assert res.max_translation < 0.05 and res.max_rotation < 0.05

@@ -27,10 +27,9 @@ def naive_zetas(p):
 
 
 @pytest.fixture(scope="module")
-def md_disks():
-    from jamcert.md import generate_packing
-
-    return generate_packing(40, 2, ratio=1.5, mixture="binary", target_pressure=1e6, rng=1)
+def md_disks(md_binary_ellipses):
+    """40 binary ellipses (α = 1.5) from MD at p = 10⁶, seed 1, the engine's default."""
+    return md_binary_ellipses(None, 1)
 
 
 @pytest.fixture(scope="module")
@@ -111,16 +110,28 @@ def test_small_overlaps_are_accepted_and_reported(snapped_with_list):
         snap_to_contact(ref.replace(semiaxes=ref.semiaxes * (1 + 1e-4), contacts=None))
 
 
-def test_a_spurious_near_contact_is_dropped(md_disks, snapped_with_list):
-    packing, contacts, _, _ = md_disks
+def test_a_spurious_near_contact_is_dropped(md_snap_case):
+    """A listed pair that is open at the jamming point is dropped by the LP chain, which
+    then reaches the jamming point of the list without it.  The spurious pair is the
+    nearest unlisted pair that the snap of the MD list (Newton, another method) leaves
+    open by ζ ≥ 10⁻³; which pair that is depends on the trajectory (conftest.MD_SNAP_CASES
+    has several, with the stored-direction bound on and off)."""
+    packing, contacts, forces, _ = md_snap_case
+    ref = snap_to_contact(packing.replace(contacts=contacts), forces=forces)
     z = naive_zetas(packing)
+    z_ref = _assert_snapped(ref)
+    ref_keys = {naive_canonical(*c) for c in ref.packing.contacts}
     want = {naive_canonical(i, j, n) for i, j, n in contacts}
-    spurious = min((k for k in z if k not in want), key=lambda k: z[k])
-    assert z[spurious] > 1e-4  # clearly open
+    spurious = min((k for k in z if k not in want and z_ref.get(k, np.inf) >= 1e-3),
+                   key=lambda k: z[k])
+    assert z[spurious] > 1e-4 and spurious not in ref_keys  # clearly open, before and after
     res = snap_to_contact(packing.replace(contacts=list(contacts) + [spurious]), method="lp")
     assert spurious in {naive_canonical(*c) for c in res.dropped}
-    _assert_snapped(res)
-    assert res.scale == pytest.approx(snapped_with_list.scale, rel=1e-10)
+    z_out = _assert_snapped(res)
+    assert z_out[spurious] >= 1e-3
+    # the same jamming point and contact network as the snap without the spurious pair
+    assert {naive_canonical(*c) for c in res.packing.contacts} == ref_keys
+    assert res.scale == pytest.approx(ref.scale, rel=1e-10)
 
 
 def test_method_checks():
