@@ -169,19 +169,27 @@ def test_same_seed_same_result():
     assert np.array_equal(a[2], b[2])
 
 
-def test_checkpoint_resume_reproduces(tmp_path, monkeypatch):
-    ref = generate_packing(40, 2, mixture="binary", target_pressure=1e4, rng=5, check=False)
+@pytest.mark.parametrize("dim, shape", [(2, dict(mixture="binary")),
+                                        (2, dict(mixture="binary", ratio=1.5)),
+                                        (3, dict(semiaxes=[1.5, 1.22, 1.0]))],
+                         ids=["disks", "ellipses", "ellipsoids"])
+def test_checkpoint_resume_reproduces(dim, shape, tmp_path, monkeypatch):
+    """An interrupted, resumed run ends bit for bit where the uninterrupted one does (for
+    ellipses and ellipsoids with the engine's default ``MDEngine.dir_bound``: the stored
+    normals are rebuilt with the neighbour lists, so a resume sees the same ones)."""
+    kw = dict(target_pressure=1e4, rng=5, check=False, **shape)
+    ref = generate_packing(40, dim, **kw)
     ck = tmp_path / "state.npz"
     # interrupted run: stop after some collisions with a checkpoint written every cycle
     monkeypatch.setattr(G, "CHECKPOINT_INTERVAL", 0.0)
-    part = generate_packing(40, 2, mixture="binary", target_pressure=1e4, rng=5, check=False,
-                            checkpoint=str(ck), max_collisions=3000)
+    part = generate_packing(40, dim, checkpoint=str(ck), max_collisions=3000, **kw)
     assert not part[3]["converged"]
     assert ck.exists()
-    res = generate_packing(40, 2, mixture="binary", target_pressure=1e4, rng=5, check=False,
-                           checkpoint=str(ck), resume=True)
+    res = generate_packing(40, dim, checkpoint=str(ck), resume=True, **kw)
     assert res[3]["converged"]
+    assert res[3]["collisions"] == ref[3]["collisions"]
     assert np.array_equal(res[0].centers, ref[0].centers)
+    assert np.array_equal(res[0].orientations, ref[0].orientations)
     assert np.array_equal(res[2], ref[2])
 
 

@@ -102,10 +102,9 @@ class MDEngine:
 
     #: ellipsoid searches first try the projection gap along the pair's last normal (no
     #: λ solve, ``_kernels.FP_DIR_BOUND``; 15–32 % less CPU per collision, docs/md.md).
-    #: Off by default for now: it changes trajectories in the last bits, and two snap
-    #: tests built on one MD ellipse packing (seed 1) fail on the packing it makes; they
-    #: must stop depending on one trajectory first (off, the kernels are bit-identical)
-    dir_bound = False
+    #: On, the trajectories differ from those without it in the last bits (an equally
+    #: valid float path; φ_J and Z̄ agree within the seed spread); off reproduces them
+    dir_bound = True
 
     def __init__(self, dim, centers, semiaxes, orientations, box=None, frozen=None,
                  velocities=None, omegas=None, mass=1.0, skin=DEFAULT_SKIN):
