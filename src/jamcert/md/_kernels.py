@@ -604,20 +604,10 @@ def _pw_lambda3(r0, r1, r2, A, B, lam0):
 
 @_jit_inline
 def _pair_scalars3(x, v, q, w, tloc, a, g, i, j, shift, t, lam0):
-    """3D ``_pair_scalars``: ζ, dζ/dt, h, λ, n̂·v_rel, ḟ and n̂ with scalars and tuples only."""
-    scale = 1.0 + g * t
-    gs = g / scale
-    dti = t - tloc[i]
-    dtj = t - tloc[j]
-    r0 = (x[j, 0] + v[j, 0] * dtj + shift[0]) - (x[i, 0] + v[i, 0] * dti)
-    r1 = (x[j, 1] + v[j, 1] * dtj + shift[1]) - (x[i, 1] + v[i, 1] * dti)
-    r2 = (x[j, 2] + v[j, 2] * dtj + shift[2]) - (x[i, 2] + v[i, 2] * dti)
-    qa = _orient3(q[i], w[i], dti)
-    A = _pmat3(qa[0], qa[1], qa[2], qa[3], (scale * a[i, 0]) ** 2, (scale * a[i, 1]) ** 2,
-               (scale * a[i, 2]) ** 2)
-    qb = _orient3(q[j], w[j], dtj)
-    B = _pmat3(qb[0], qb[1], qb[2], qb[3], (scale * a[j, 0]) ** 2, (scale * a[j, 1]) ** 2,
-               (scale * a[j, 2]) ** 2)
+    """3D ``_pair_scalars``: ζ, dζ/dt, h, λ, n̂·v_rel, ḟ and n̂ with scalars and tuples only
+    (r and the shape matrices from ``_pair_frames``)."""
+    gs = g / (1.0 + g * t)
+    r0, r1, r2, A, B = _pair_frames(x, v, q, w, tloc, a, g, i, j, shift, t)
     lam, flag = _pw_lambda3(r0, r1, r2, A, B, lam0)
     G = _inv3(*_lin3(lam, A, B))
     n0, n1, n2 = _mv3(G, r0, r1, r2)
