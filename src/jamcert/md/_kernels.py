@@ -529,6 +529,17 @@ def _orient3(q, w, dt):
     return o0 / nq, o1 / nq, o2 / nq, o3 / nq
 
 
+@_jit_inline
+def _pmat2(q, w, a, k, dt, scale):
+    """(00, 01, 11) of X⁻¹ = R diag((scale a)²) Rᵀ of particle k, its angle advanced by
+    dt (``_shape_inv`` in 2D, scalars only)."""
+    th = q[k, 0] + w[k, 0] * dt
+    c, s = np.cos(th), np.sin(th)
+    e0 = (scale * a[k, 0]) ** 2
+    e1 = (scale * a[k, 1]) ** 2
+    return c * c * e0 + s * s * e1, c * s * e0 - s * c * e1, s * s * e0 + c * c * e1
+
+
 @_jit
 def _pmat3(qw, qx, qy, qz, e0, e1, e2):
     """Upper triangle (00, 01, 02, 11, 12, 22) of R diag(e) Rᵀ (``_shape_inv`` in 3D)."""
@@ -667,20 +678,8 @@ def _pair_scalars(x, v, q, w, tloc, a, g, i, j, shift, t, lam0=-1.0):
     dtj = t - tloc[j]
     r0 = (x[j, 0] + v[j, 0] * dtj + shift[0]) - (x[i, 0] + v[i, 0] * dti)
     r1 = (x[j, 1] + v[j, 1] * dtj + shift[1]) - (x[i, 1] + v[i, 1] * dti)
-    th = q[i, 0] + w[i, 0] * dti
-    c, s = np.cos(th), np.sin(th)
-    e0 = (scale * a[i, 0]) ** 2
-    e1 = (scale * a[i, 1]) ** 2
-    a00 = c * c * e0 + s * s * e1
-    a01 = c * s * e0 - s * c * e1
-    a11 = s * s * e0 + c * c * e1
-    th = q[j, 0] + w[j, 0] * dtj
-    c, s = np.cos(th), np.sin(th)
-    e0 = (scale * a[j, 0]) ** 2
-    e1 = (scale * a[j, 1]) ** 2
-    b00 = c * c * e0 + s * s * e1
-    b01 = c * s * e0 - s * c * e1
-    b11 = s * s * e0 + c * c * e1
+    a00, a01, a11 = _pmat2(q, w, a, i, dti, scale)
+    b00, b01, b11 = _pmat2(q, w, a, j, dtj, scale)
     lam, flag = _pw_lambda2(r0, r1, a00, a01, a11, b00, b01, b11, lam0)
     y00 = lam * b00 + (1.0 - lam) * a00
     y01 = lam * b01 + (1.0 - lam) * a01
@@ -729,19 +728,9 @@ def _pair_frames(x, v, q, w, tloc, a, g, i, j, shift, t):
     r0 = (x[j, 0] + v[j, 0] * dtj + shift[0]) - (x[i, 0] + v[i, 0] * dti)
     r1 = (x[j, 1] + v[j, 1] * dtj + shift[1]) - (x[i, 1] + v[i, 1] * dti)
     if x.shape[1] == 2:
-        th = q[i, 0] + w[i, 0] * dti
-        c, s = np.cos(th), np.sin(th)
-        e0 = (scale * a[i, 0]) ** 2
-        e1 = (scale * a[i, 1]) ** 2
-        A = (c * c * e0 + s * s * e1, c * s * e0 - s * c * e1, 0.0, s * s * e0 + c * c * e1,
-             0.0, 1.0)
-        th = q[j, 0] + w[j, 0] * dtj
-        c, s = np.cos(th), np.sin(th)
-        e0 = (scale * a[j, 0]) ** 2
-        e1 = (scale * a[j, 1]) ** 2
-        B = (c * c * e0 + s * s * e1, c * s * e0 - s * c * e1, 0.0, s * s * e0 + c * c * e1,
-             0.0, 1.0)
-        return r0, r1, 0.0, A, B
+        a00, a01, a11 = _pmat2(q, w, a, i, dti, scale)
+        b00, b01, b11 = _pmat2(q, w, a, j, dtj, scale)
+        return r0, r1, 0.0, (a00, a01, 0.0, a11, 0.0, 1.0), (b00, b01, 0.0, b11, 0.0, 1.0)
     r2 = (x[j, 2] + v[j, 2] * dtj + shift[2]) - (x[i, 2] + v[i, 2] * dti)
     qa = _orient3(q[i], w[i], dti)
     A = _pmat3(qa[0], qa[1], qa[2], qa[3], (scale * a[i, 0]) ** 2, (scale * a[i, 1]) ** 2,
