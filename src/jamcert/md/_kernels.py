@@ -53,8 +53,10 @@ _jit_inline = nb.njit(cache=True, inline="always")
 #: The event loop itself runs without numba's reference counting (``_nrt=False``): with
 #: the hot helpers inlined into it and allocation-free (scratch buffers ``fbuf``/``ibuf``),
 #: no array is created in it, so there is nothing to count; the helpers it still calls
-#: (``_search``, ``_ellipsoid_time``, ``_contact_geometry``) manage their own arrays
-#: and return scalars only.
+#: (``_search``, ``_contact_geometry``) manage their own arrays and return scalars only.
+#: ``_ellipsoid_time`` allocates nothing either and runs without it too: compiled with
+#: reference counting it increfs and decrefs its 13 array arguments on every call
+#: (≈ 37 pair searches per collision; 7–15 % of the CPU per collision, docs/md.md).
 _jit_nonrt = nb.njit(cache=True, _nrt=False)
 
 # --- regions of the float scratch buffer ``fbuf`` (3 slots each) ---
@@ -790,7 +792,7 @@ def _ca_step(h, vn, fd, wb, m2):
     return dt
 
 
-@_jit
+@_jit_nonrt
 def _ellipsoid_time(x, v, q, w, tloc, a, rb, sph, fpar, istate, i, j, shift, t0, t_end,
                     lamc, uc, kk):
     """First contact time in [t0, t_end) of an ellipse/ellipsoid pair; inf if none.
