@@ -129,7 +129,7 @@ def test_md_ellipse_packing_snaps_to_a_jammed_packing(md_snap_case):
     # every contact touches (independent scalar kernel), nothing else touches or overlaps
     assert np.abs(exact_zeta(out)).max() <= 1e-13
     assert res.min_other_zeta is not None and res.min_other_zeta > 1e-8
-    z = naive_pair_zetas(out, reach=1, cutoff=1.5)  # every pair and image, brute force
+    z = naive_pair_zetas(out, reach=1, cutoff=1.5)  # brute force (far pairs cannot touch)
     listed = {naive_canonical(*c) for c in out.contacts}
     assert len(listed) == len(out.contacts)
     assert min(v for k, v in z.items() if k not in listed) > 1e-8
@@ -140,7 +140,7 @@ def test_md_ellipse_packing_snaps_to_a_jammed_packing(md_snap_case):
     added = {naive_canonical(*c) for c in res.added}
     assert dropped <= given and not added & given
     assert listed == (given - dropped) | added
-    assert all(z[k] > 1e-8 for k in dropped)
+    assert all(z.get(k, np.inf) > 1e-8 for k in dropped)
     assert len(dropped) + len(added) <= 0.05 * len(given)  # the MD list is nearly right
     # the multipliers are a strictly positive self-stress of the snapped A ...
     system = assemble(out, contact_network(out), dof_model(out))

@@ -56,7 +56,7 @@ _jit_inline = nb.njit(cache=True, inline="always")
 #: (``_search``, ``_contact_geometry``) manage their own arrays and return scalars only.
 #: ``_ellipsoid_time`` allocates nothing either and runs without it too: compiled with
 #: reference counting it increfs and decrefs its 13 array arguments on every call
-#: (≈ 37 pair searches per collision; 7–15 % of the CPU per collision, docs/md.md).
+#: (≈ 37 pair searches per collision; ≈ 10 % of the CPU per collision, docs/md.md).
 _jit_nonrt = nb.njit(cache=True, _nrt=False)
 
 # --- regions of the float scratch buffer ``fbuf`` (3 slots each) ---
