@@ -324,10 +324,14 @@ def _json_numbers(obj, out):
 
 
 def _printed_as(value, text):
-    """Whether ``value`` printed with the digits of ``text`` reads ``text``."""
+    """Whether ``value`` printed with the digits of ``text`` reads ``text`` — as significant
+    digits (``.3g``) or as fixed decimals (``.3f``: "0.010" is 0.00952 to three decimals)."""
     x = float(text)
     digits = len(re.sub(r"e.*|[-+.]", "", text).lstrip("0")) or 1
-    return math.isclose(float(f"{value:.{digits}g}"), x, rel_tol=1e-12, abs_tol=1e-300)
+    if math.isclose(float(f"{value:.{digits}g}"), x, rel_tol=1e-12, abs_tol=1e-300):
+        return True
+    decimals = len(text.split(".")[1]) if "." in text and "e" not in text.lower() else None
+    return decimals is not None and f"{value:.{decimals}f}" == text.lstrip("+")
 
 
 def assert_report_in_json(text, cert):
