@@ -187,8 +187,42 @@ def test_jammed_scenes_get_rigorous_evidence(name):
     assert cert.verdict == "jammed"
     r = cert.rigorous
     assert cert.evidence == "rigorous", r.get("message")
-    assert r["proved"] and r["geometry_enclosed"] and r["lower_bound"] > 0 and r["k"] > 0
+    assert r["proved"] and r["geometry_enclosed"] and r["lower_bound"] > 0
+    # first order: A A^T > 0 (no k); second order: H_k > 0 at the k it names
+    assert (r["matrix"] == "A A^T" and r["k"] is None) if cert.order == 1 else r["k"] > 0
     assert r["equilibrium_defect"]["relative"] < 1e-12
+
+
+@pytest.mark.parametrize("name", [n for n in SCENES if SCENES[n][1:3] == ("jammed", 1)])
+def test_first_order_proof_bounds_lambda_min_of_AAt(name):
+    """The first-order proof's certified bound against a dense eigvalsh of A Aᵀ (independent):
+    below it, and within 10 % (Rump's shift is tiny at this size)."""
+    cert = certify(scene(name), rigorous=True)
+    A = cert.details["system"].A.toarray()
+    lmin = np.linalg.eigvalsh(A @ A.T)[0]
+    lb = cert.rigorous["lower_bound"]
+    assert 0.9 * lmin < lb <= lmin * (1 + 1e-12)
+
+
+def test_full_row_rank_is_not_proved_with_a_floppy_mode():
+    """fig5 has floppy modes (order 2): A Aᵀ is singular and its proof must fail; certify's
+    proof of the same packing goes through H_k."""
+    from jamcert.verify import prove_full_row_rank
+
+    cert = certify(scene("fig5"), rigorous=True)
+    assert not prove_full_row_rank(cert.details["system"])["proved"]
+    assert cert.evidence == "rigorous" and cert.rigorous.get("matrix", "H_k") == "H_k"
+
+
+def test_a_failed_first_order_proof_falls_back_to_H_k(monkeypatch):
+    import jamcert.verify as V
+
+    monkeypatch.setattr(V, "prove_full_row_rank",
+                        lambda system, **kw: {"proved": False, "message": "made to fail by the test"})
+    cert = certify(scene("disk_among_three"), rigorous=True)
+    r = cert.rigorous
+    assert cert.evidence == "rigorous" and r["k"] > 0 and "matrix" not in r
+    assert r["full_row_rank"] == {"proved": False, "message": "made to fail by the test"}
 
 
 def test_rigorous_never_proves_a_flexible_scene():

@@ -207,8 +207,11 @@ class Certificate:
         if self.rigorous:
             r = self.rigorous
             if r.get("proved"):
-                lines.append(f"proof:     {r.get('method')} with k = {r.get('k'):.3g}: "
-                             f"lambda_min(H_k) >= {format_bound(r.get('lower_bound'), 'lower')}"
+                what = (f"lambda_min(A A^T) >= {format_bound(r.get('lower_bound'), 'lower')} (first "
+                        "order: A of full row rank)" if r.get("matrix") == "A A^T" else
+                        f"with k = {r.get('k'):.3g}: lambda_min(H_k) >= "
+                        f"{format_bound(r.get('lower_bound'), 'lower')}")
+                lines.append(f"proof:     {r.get('method')} {what}"
                              + (" (for the merged shape model only)" if r.get("merged_shapes") else ""))
             else:
                 lines.append(f"proof:     {r.get('message', 'not attempted')}")

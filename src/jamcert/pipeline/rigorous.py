@@ -14,8 +14,12 @@ from ..errors import EnclosureError
 from .stages import Backbone, Outcome
 
 
-def prove(backbone: Backbone, system, f, k) -> dict:
+def prove(backbone: Backbone, system, f, k, *, first_order=False) -> dict:
     """Rigorous H_k ≻ 0 for the stress ``f``, with the equilibrium defect ‖A f‖.
+
+    ``first_order`` (a ``jammed`` at order 1: no floppy mode) first tries the proof of
+    A Aᵀ ≻ 0 (`jamcert.verify.prove_full_row_rank`, the k → ∞ limit of H_k / k, no k to
+    choose), and proves H_k only if that fails (unless ``k`` is given: then H_k at that k).
 
     Rigorous radii of A and of the Hessian blocks (interval Newton on λ*, interval
     evaluation of the derivative formulas) go into Rump's test / interval Cholesky; when
@@ -37,7 +41,7 @@ def prove(backbone: Backbone, system, f, k) -> dict:
         ``geometry_enclosed``.
     """
     # the verify kernels load on first use: only when a proof is asked for
-    from ..verify import prove_jammed
+    from ..verify import prove_full_row_rank, prove_jammed
     from ..verify.geometry_enclosure import derivative_radii
 
     radii, enclosed, enclosure_note = {}, False, ""
@@ -47,7 +51,15 @@ def prove(backbone: Backbone, system, f, k) -> dict:
         enclosed = True
     except EnclosureError as exc:
         enclosure_note = f"; the geometry enclosure failed: {exc}"
-    proof = prove_jammed(system, f, k=k, **radii)
+    proof = None
+    if first_order and k is None:
+        proof = prove_full_row_rank(system, A_rad=radii.get("A_rad"))
+        if not proof["proved"]:
+            failed = proof
+            proof = prove_jammed(system, f, k=k, **radii)
+            proof["full_row_rank"] = {"proved": False, "message": failed["message"]}
+    if proof is None:
+        proof = prove_jammed(system, f, k=k, **radii)
     Af = system.A @ f
     proof["equilibrium_defect"] = {"norm_Af": float(np.linalg.norm(Af)),
                                    "relative": float(np.linalg.norm(Af) / (np.linalg.norm(f)
@@ -66,7 +78,7 @@ def attach_proof(outcome: Outcome, backbone: Backbone, system, *, k, clock) -> O
     floating matrices only, or a failed one, is said in the reason.
     """
     with clock("rigorous"):
-        proof = prove(backbone, system, outcome.f, k)
+        proof = prove(backbone, system, outcome.f, k, first_order=outcome.order == 1)
     reason, evidence = outcome.reason, outcome.evidence
     if proof.get("proved") and proof.get("geometry_enclosed"):
         evidence = "rigorous"

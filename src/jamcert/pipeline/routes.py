@@ -99,7 +99,7 @@ def route_record(method, checks, rigorous, fallbacks) -> dict:
     elif "H_k" in checks:
         out["second_order"] = "H_k (LDL^T inertia, shift-invert)"
     if rigorous.get("attempted"):
-        out["proof"] = {"method": rigorous.get("method"), "k": rigorous.get("k"),
-                        "k_scan": "k_table" in rigorous}
+        out["proof"] = {"method": rigorous.get("method"), "matrix": rigorous.get("matrix", "H_k"),
+                        "k": rigorous.get("k"), "k_scan": "k_table" in rigorous}
     out["fallbacks"] = list(fallbacks)
     return out

@@ -31,6 +31,7 @@ from .matrix_enclosure import (
     choose_k,
     enclose_stiffness_hessian,
     enclose_stress_matrix,
+    prove_full_row_rank,
     prove_jammed,
     reference_stiffness,
 )
@@ -45,6 +46,7 @@ __all__ = [
     "choose_k",
     "KChoice",
     "prove_jammed",
+    "prove_full_row_rank",
     "DEFAULT_K_GRID",
     "PAPER_K",
     "reference_stiffness",

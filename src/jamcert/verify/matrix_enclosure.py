@@ -28,6 +28,7 @@ __all__ = [
     "choose_k",
     "KChoice",
     "prove_jammed",
+    "prove_full_row_rank",
     "DEFAULT_K_GRID",
     "PAPER_K",
     "reference_stiffness",
@@ -505,3 +506,42 @@ def prove_jammed(
     if table is not None:
         out["k_table"] = table
     return out
+
+
+def prove_full_row_rank(system, *, A_rad=None, margin=True) -> dict:
+    """Rigorous first-order test: prove A Aᵀ positive definite (A of full row rank).
+
+    With a strict self-stress f > 0, a first-order flex q (Aᵀq ≥ 0) has fᵀAᵀq = 0, so
+    Aᵀq = 0, and A Aᵀ ≻ 0 then forces q = 0: the packing is jammed at first order
+    (Section V.C).  This is H_k / k in the limit k → ∞, proved without choosing k:
+    one enclosure of A Aᵀ (A's radii ``A_rad``, outward rounding) and Rump's test.
+    Measured on 1000 MD spheres (N_f = 2925): 0.16 s, where the H_k proof spent 2.5 s
+    because k = PAPER_K·k_ref was too small and `choose_k` scanned (docs/scale.md).
+
+    Returns
+    -------
+    dict
+        As `prove_jammed`, with ``matrix = "A A^T"`` and ``k`` None; ``lower_bound`` is a
+        certified lower bound on λ_min(A Aᵀ).
+    """
+    t0 = time.perf_counter()
+    # H(0) = 0 through the per-contact blocks: their pattern covers every contact pair of
+    # A Aᵀ, also where an entry cancels to 0 (scipy's product pattern can miss those)
+    m = system.A.shape[1]
+    mid, rad = enclose_stiffness_hessian(system.A, 1.0, A_rad=A_rad, blocks=system.blocks,
+                                         index=system.index, f=np.zeros(m))
+    p = prove_positive_definite(mid, rad, method="rump", margin=margin)
+    return {
+        "attempted": True,
+        "proved": bool(p.proved),
+        "method": p.method,
+        "matrix": "A A^T",
+        "k": None,
+        "lower_bound": p.lower_bound,
+        "enclosure_width": p.enclosure_width,
+        "shift": p.shift,
+        "factorizations": p.factorizations,
+        "message": p.message,
+        "timings": {**p.timings, "total": time.perf_counter() - t0},
+    }
+
