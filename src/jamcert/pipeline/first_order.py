@@ -280,7 +280,8 @@ def first_order_flex(backbone: Backbone, system, reason, *, solver, clock, solve
         if backend is None:  # no contacts (e.g. rattlers kept): every motion is a strict flex
             q, checks = np.eye(A.shape[0])[0], {}
         else:
-            res = lp.flex_strict_on_set(A, np.ones(A.shape[1], dtype=bool), solver=backend)
+            with clock("lp14"):
+                res = lp.flex_strict_on_set(A, np.ones(A.shape[1], dtype=bool), solver=backend)
             checks = {"lp14": {"status": res.status, "epsilon": res.epsilon, "message": res.message,
                                "solver": backend}}
             q = res.q if res.found else None
@@ -337,7 +338,8 @@ def rattler_flex(backbone: Backbone, *, solver, clock):
         qdot = np.zeros(dof.n_dof)
         qdot[0] = 1.0
     else:
-        res = lp.flex_strict_on_set(system.A, np.ones(sub.m, dtype=bool), solver=solver)
+        with clock("lp14"):
+            res = lp.flex_strict_on_set(system.A, np.ones(sub.m, dtype=bool), solver=solver)
         qdot = res.q if res.found and res.q is not None else None
     motion, checks = None, {}
     if qdot is not None:
