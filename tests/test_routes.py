@@ -224,3 +224,27 @@ def test_a_decided_no_flex_is_not_asked_again(monkeypatch):
     cert = certify(scene("three_contacts_nonconcurrent"))
     assert cert.verdict == "inconclusive" and "LP (14) found no strict flex" in cert.reason
     assert calls == ["clarabel"] and cert.checks["route"]["fallbacks"] == []
+
+
+def test_sparse_null_spaces_that_disagree_fall_back_to_dense(monkeypatch):
+    """The sparse counts of A and Aᵀ disagreeing (forced: the floppy-mode count of the Aᵀ
+    solve made one too many) is an inconclusive of the sparse route: auto re-analyses on
+    the dense SVD."""
+    monkeypatch.setattr(C, "SPARSE_FIRST_DOF", 0)
+    real = F.sparse_self_stresses
+
+    def extra_stress(A, **kw):  # the Aᵀ call (M × N_f, M > N_f) returns one mode too many
+        spec = real(A, **kw)
+        if A.shape[0] < A.shape[1]:
+            return spec
+        S = np.hstack([spec.S, np.eye(spec.S.shape[0], 1)])
+        return replace(spec, S=S)
+
+    monkeypatch.setattr(F, "sparse_self_stresses", extra_stress)
+    name = "triangular_lattice_disks"  # M > N_f: the AAᵀ branch, whose S count is re-checked
+    fixed = certify(scene(name), method="sparse")
+    assert fixed.verdict == "inconclusive" and "disagree" in fixed.reason
+    cert = certify(scene(name))
+    assert (cert.verdict, cert.order) == SCENES[name][1:3], cert.reason
+    fb = cert.checks["route"]["fallbacks"]
+    assert fb[0]["stage"] == "null_spaces" and "disagree" in fb[0]["why"]

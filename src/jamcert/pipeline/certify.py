@@ -352,12 +352,14 @@ def analyse(backbone: Backbone, *, solver, rank_rtol, rigorous, k, clock, proof_
     first = analyse_on(backbone, solver=solver, rank_rtol=rank_rtol, rigorous=rigorous, k=k,
                        clock=clock, proof_packing=proof_packing, method=method, solvers=solvers)
     nulls, system = first.nulls, first.system
+    sparse_tried = system is not None and system.A.shape[1] > 0 and (nulls is None or nulls.V is None)
     if (method != "auto" or first.outcome.verdict != "inconclusive" or first.idle is not None
-            or nulls is None or nulls.V is not None or system is None
-            or system.A.shape[0] > DENSE_DOF_LIMIT or dense_would_repeat(first.outcome.checks)):
+            or not sparse_tried or system.A.shape[0] > DENSE_DOF_LIMIT
+            or dense_would_repeat(first.outcome.checks)):
         return first
-    clock.fell_back("second_order" if nulls.complete else "null_spaces", "sparse", "dense",
-                    first.outcome.reason)
+    # nulls None: the sparse null spaces of A and Aᵀ disagreed
+    stage = "null_spaces" if nulls is None or not nulls.complete else "second_order"
+    clock.fell_back(stage, "sparse", "dense", first.outcome.reason)
     return analyse_on(backbone, solver=solver, rank_rtol=rank_rtol, rigorous=rigorous, k=k,
                       clock=clock, proof_packing=proof_packing, method="dense", solvers=solvers)
 
