@@ -151,22 +151,6 @@ def packings(quick, cache=CACHE):
 SO_LATTICES = (10, 20, 30)
 
 
-#: ``--large``: stage 1 at N = 10⁴ on the MD contact lists as generated — no snap (10⁴ binary
-#: disks at p = 10⁶ had not snapped after 10 CPU min; docs/snap.md, issue 13): (shape, N, p,
-#: seed, cache) — the disks of this script's cache, the spheres bench_snap cached
-LARGE_SET = (("disks", 10000, 1e6, 1, CACHE),
-             ("spheres", 10000, 1e4, 1, os.path.expanduser("~/.cache/jamcert-bench/snap")))
-
-
-def large_packings():
-    """(name, N, packing): `LARGE_SET`, generated once (bench_snap's settings) and cached."""
-    from bench_snap import our_packing
-
-    return [(f"MD {shape} p={pressure:g}, MD list (not snapped)", n, our_packing(cache, shape, n, pressure,
-                                                                              seed)[0])
-            for shape, n, pressure, seed, cache in LARGE_SET]
-
-
 def second_order_packings(quick):
     """(name, N, packing) that stage 4 adds to the set: rectangular lattices (not in --quick)."""
     if quick:
@@ -794,11 +778,7 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true", help="scenes only, fewer geometry pairs")
     ap.add_argument("--cache", default=CACHE)
     ap.add_argument("--no-plot", action="store_true")
-    ap.add_argument("--large", action="store_true",
-                    help="only stage 1 at N = 10^4 on unsnapped MD lists (LARGE_SET), a table of its own")
     args = ap.parse_args(argv)
-    if args.large:
-        return large_main()
     t0 = time.process_time()
     installed = set(cvxpy.installed_solvers())
     solvers = [s for s in ("clarabel", "highs", "osqp", "scs") if s.upper() in installed]
@@ -844,30 +824,6 @@ def main(argv=None):
             print(f"wrote {path}")
     print(f"\n{time.process_time() - t0:.1f} CPU s in all")
     return srows, prows, grows, pairs, orows
-
-
-def large_main():
-    """``--large``: stage 1 on `LARGE_SET` (the sparse routes and the LP backends; no dense
-    SVD above N_f·M = 4·10⁶, no OSQP above OSQP_MAX_M)."""
-    import cvxpy
-
-    t0 = time.process_time()
-    installed = set(cvxpy.installed_solvers())
-    solvers = [s for s in ("clarabel", "highs", "osqp", "scs") if s.upper() in installed]
-    sysrows = systems(large_packings())
-    name, n, _, _, system, _ = systems(packings(True))[0]
-    stress_rows(name, n, system.A, solvers)  # warm-up, discarded
-    srows = []
-    for name, n, _, c, system, tc in sysrows:
-        print(f"{name}: N = {n}, A {system.A.shape}, {c.verdict} (order {c.order}), certify {tc:.2f} s",
-              flush=True)
-        srows += stress_rows(name, n, system.A, solvers)
-    print("\n## Stage 1 at N = 10^4 (MD lists, not snapped)\n")
-    print(markdown_table(srows, ["packing", "N", "M", "method", "t", "n_ss", "status", "rel_res",
-                                 "min/max f", "support_diff"], {"t": ".3g", "rel_res": ".1e",
-                                                                "min/max f": ".3g"}))
-    print(f"\n{time.process_time() - t0:.1f} CPU s in all")
-    return srows
 
 
 if __name__ == "__main__":
