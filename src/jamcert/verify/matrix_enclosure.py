@@ -491,18 +491,7 @@ def prove_jammed(
     else:
         mid, rad = enclose_stiffness_hessian(system.A, k, **kw)
         p = prove_positive_definite(mid, rad, method=method, margin=margin)
-    out = {
-        "attempted": True,
-        "proved": bool(p.proved),
-        "method": p.method,
-        "k": float(k),
-        "lower_bound": p.lower_bound,
-        "enclosure_width": p.enclosure_width,
-        "shift": p.shift,
-        "factorizations": p.factorizations,
-        "message": p.message,
-        "timings": {**p.timings, "total": time.perf_counter() - t0},
-    }
+    out = _proof_record(p, t0, k=float(k))
     if table is not None:
         out["k_table"] = table
     return out
@@ -531,12 +520,16 @@ def prove_full_row_rank(system, *, A_rad=None, margin=True) -> dict:
     mid, rad = enclose_stiffness_hessian(system.A, 1.0, A_rad=A_rad, blocks=system.blocks,
                                          index=system.index, f=np.zeros(m))
     p = prove_positive_definite(mid, rad, method="rump", margin=margin)
+    return _proof_record(p, t0, matrix="A A^T", k=None)
+
+
+def _proof_record(p: Proof, t0, **fields) -> dict:
+    """The JSON-ready record of a `Proof` (``fields`` such as ``k`` go before the bound)."""
     return {
         "attempted": True,
         "proved": bool(p.proved),
         "method": p.method,
-        "matrix": "A A^T",
-        "k": None,
+        **fields,
         "lower_bound": p.lower_bound,
         "enclosure_width": p.enclosure_width,
         "shift": p.shift,
