@@ -30,8 +30,7 @@ from .stages import Backbone, NullSpaceResult, Outcome, SelfStress, inconclusive
 from .witness import find_witness
 
 
-def find_null_spaces(system, *, rank_rtol, sparse_first_dof, dense_dof_limit, method="auto",
-                     clock=None):
+def find_null_spaces(system, *, rank_rtol, sparse_first_dof, dense_dof_limit, method, clock):
     """Self-stresses (null space of A) and floppy modes (null space of Aᵀ), Section VI.B.
 
     Above ``sparse_first_dof`` DOFs the smaller null space is computed by shift-invert and
@@ -85,10 +84,9 @@ def find_null_spaces(system, *, rank_rtol, sparse_first_dof, dense_dof_limit, me
                                                   and nf <= dense_dof_limit)
         if method == "auto" and not spec.complete and nf <= dense_dof_limit:
             sparse_first = False
-            if clock is not None:
-                clock.fell_back("null_spaces", "sparse", "dense", f"every computed eigenvalue of "
-                                f"A^T A ({len(spec.eigenvalues)}) is zero: the sparse route does not "
-                                "resolve the self-stress space")
+            clock.fell_back("null_spaces", "sparse", "dense", f"every computed eigenvalue of "
+                            f"A^T A ({len(spec.eigenvalues)}) is zero: the sparse route does not "
+                            "resolve the self-stress space")
     if not sparse_first:
         dense = null_spaces(A, rank_rtol=rank_rtol)
         record = {"route": "dense SVD", "residuals": dense.residuals, "gap": dense.gap,

@@ -51,15 +51,12 @@ def prove(backbone: Backbone, system, f, k, *, first_order=False) -> dict:
         enclosed = True
     except EnclosureError as exc:
         enclosure_note = f"; the geometry enclosure failed: {exc}"
-    proof = None
-    if first_order and k is None:
-        proof = prove_full_row_rank(system, A_rad=radii.get("A_rad"))
-        if not proof["proved"]:
-            failed = proof
-            proof = prove_jammed(system, f, k=k, **radii)
-            proof["full_row_rank"] = {"proved": False, "message": failed["message"]}
-    if proof is None:
+    rank = prove_full_row_rank(system, A_rad=radii.get("A_rad")) if first_order and k is None else None
+    proof = rank
+    if rank is None or not rank["proved"]:
         proof = prove_jammed(system, f, k=k, **radii)
+        if rank is not None:
+            proof["full_row_rank"] = {"proved": False, "message": rank["message"]}
     Af = system.A @ f
     proof["equilibrium_defect"] = {"norm_Af": float(np.linalg.norm(Af)),
                                    "relative": float(np.linalg.norm(Af) / (np.linalg.norm(f)

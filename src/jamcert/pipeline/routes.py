@@ -61,7 +61,7 @@ def dense_would_repeat(checks) -> bool:
     HK_FLOPPY_RTOL), and the motion check of that direction failed.  H_V's top eigenvector
     is the same direction; measured on the held-out MD ellipses (N = 300, seed 2) and
     ellipsoids (N = 100, seed 2), the dense route then failed the same motion check, in
-    10× the time (docs/auto.md)."""
+    0.45 s against the sparse route's 0.047 s and 0.46 against 0.44 s (docs/auto.md)."""
     hk = checks.get("H_k", {})
     return "bundle" not in checks and hk.get("floppy_residual", float("inf")) < HK_FLOPPY_RTOL
 

@@ -216,7 +216,6 @@ def hk_test(backbone: Backbone, system, nulls: NullSpaceResult, f, *, solver, cl
         H = system.stress_matrix(f)
         AAt = system.gram()
         hmax = float(abs(H).max()) if H.nnz else 1.0
-        hinf = float(abs(H).sum(axis=1).max()) if H.nnz else 1.0
         k_eig = PAPER_K * hmax / float(abs(AAt).max())
         Hk = (k_eig * AAt - H).tocsc()
         tol = HV_EIG_RTOL * hmax
@@ -233,6 +232,7 @@ def hk_test(backbone: Backbone, system, nulls: NullSpaceResult, f, *, solver, cl
                 # the inertia counts negative eigenvalues the solve near 0 did not return (an
                 # MD ellipse packing: lambda_min = -0.089 missed, 0.0067 returned): solve again
                 # below the whole spectrum, lambda(H_k) >= -||H||_2 >= -||H||_inf
+                hinf = float(abs(H).sum(axis=1).max()) if H.nnz else 1.0
                 w, X = smallest_eigs_shift_invert(Hk, k=n_eigs, shift=-2.0 * hinf)
     if several:
         checks = {"H_k": {"k": k_eig, "n_negative_ldl_margin": neg, "zero_tol": tol}}
