@@ -112,6 +112,29 @@ def test_canonical_scenes_snap_back(name):
     assert certify(out).verdict == certify(ref).verdict
 
 
+def test_a_degenerate_newton_optimum_hands_over_to_the_lp_chain():
+    """The shrunk rectangular lattice (several self-stresses): Newton's Gauss–Newton polish
+    closes the gaps but leaves the ellipses rotated (by ~2e-7), where the stress is only
+    approximate, and the certifier cannot call that geometry jammed; ``"auto"`` goes on to
+    the LP chain, which returns to the lattice."""
+    ref = with_contacts(scene("rectangular_lattice"))
+    mob = ~ref.frozen
+    semi = ref.semiaxes.copy()
+    semi[mob] *= 1 - 1e-5
+    centers = ref.centers.copy()
+    centers[mob] += 1e-6 * np.random.default_rng(1).normal(size=centers[mob].shape)
+    start = ref.replace(semiaxes=semi, centers=centers)
+    alone = snap_to_contact(start, method="newton")
+    assert alone.residual > 1e-9 and np.abs(exact_zeta(alone.packing)).max() <= 1e-13
+    cert = certify(alone.packing)
+    assert cert.verdict == "inconclusive" and "no exact self-stress" in cert.reason, cert.reason
+    res = snap_to_contact(start)
+    assert res.method != "newton" and "approximate" in res.newton_error
+    assert res.residual <= 1e-13
+    assert np.abs(res.packing.orientations - ref.orientations).max() <= 1e-9
+    assert certify(res.packing).verdict == "jammed"
+
+
 @pytest.fixture(scope="module")
 def md_ellipses(md_binary_ellipses):
     """The seed-1 MD packing of the engine's default (conftest.md_binary_ellipses)."""

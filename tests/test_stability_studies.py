@@ -302,12 +302,32 @@ class TestConditioning:
         rec = c.checks["approximate_stress"]
         assert rec["zero_rtol"] > 1e-8 and rec["fixed_floor_verdict"] == "inconclusive"
 
-    @pytest.mark.xfail(strict=True, reason="open: between delta ~1e-7 and 1e-5 the auto rank "
-                       "rule's approximate stress gives `jammed` (numerical) though no self-stress "
-                       "exists and no checked motion does either; docs/stability.md, Conditioning")
-    def test_near_concurrent_normals_in_the_gap_band_are_not_jammed(self):
-        c = _certify(scenes.fig5_near_concurrent(2.0, 1e-6))
-        assert c.verdict in ("not_jammed", "inconclusive"), c.reason
+    @pytest.mark.parametrize("delta", [1e-5, 1e-6, 1e-7])
+    def test_near_concurrent_normals_in_the_gap_band_are_not_jammed(self, delta):
+        # was `jammed` (numerical), a strict xfail: the gap rule's approximate stress has a
+        # defect ~0.1 delta while the contacts touch to rounding, so no nearby network
+        # explains it (GAP_EXPLAINS_DEFECT); the truth is not_jammed for every delta > 0
+        c = _certify(scenes.fig5_near_concurrent(2.0, delta))
+        assert c.verdict == "inconclusive", c.reason
+        rec = c.checks["approximate_stress"]
+        assert rec["max_contact_zeta"] < 1e-14 and 0.01 * delta < rec["defect"] < delta
+        assert "no exact self-stress" in c.reason
+
+    def test_an_approximate_stress_explained_by_gaps_still_decides(self):
+        # the other side of the rule: the same contacts listed with the ellipse shrunk by
+        # 1e-5 (gaps |zeta| ~1.3e-5 against a defect ~1e-7, as in an MD list) keep the gap
+        # rule's verdict about the listed network closed at its jamming point
+        from jamcert.geometry.contacts import pair_keys
+
+        p = scenes.fig5_near_concurrent(2.0, 1e-6)
+        net = certify(p).details["network"]
+        semi = p.semiaxes.copy()
+        semi[~p.frozen] *= 1 - 1e-5
+        c = _certify(p.replace(semiaxes=semi, contacts=pair_keys(net.i, net.j, net.image)))
+        assert (c.verdict, c.order) == ("jammed", 2), c.reason
+        rec = c.checks["approximate_stress"]
+        assert rec["max_contact_zeta"] > 1e2 * rec["defect"]
+        assert "open" in c.reason and "no exact self-stress" not in c.reason
 
     def test_below_the_rank_floor_it_is_fig5(self):
         # σ_min ≈ 9e-13 σ_max < RANK_RTOL: the certifier's resolution ends; the stored Fig. 5

@@ -56,6 +56,15 @@ NEAR_MARGIN = 0.25
 #: value 3–6 decades below the next one (paper Sec. VI.B), so 1e-9 separates both.
 RANK_RTOL = 1e-9
 
+#: An approximate self-stress (the auto rank rule counted σ > RANK_RTOL·σ_max as zero)
+#: is explained by gaps when the contacts' max |ζ| reaches GAP_EXPLAINS_DEFECT × its
+#: defect ‖A f‖/‖|A| |f|‖ (with the decision band): MD packings, whose gaps ε give a
+#: defect ~ε (disks) to ~√ε (ellipses along soft modes), sit at ζ/defect ≳ 3e-5 up to
+#: p = 1e9; touching geometry without a self-stress at ≤ 3e-7 (the snapped rectangular
+#: lattice: |ζ| 9e-14, defect 3e-7; near-concurrent normals: 2e-16 against ~0.1 δ).
+#: Unexplained, a `jammed` on it becomes `inconclusive` (`pipeline.certify.unexplained_stress`).
+GAP_EXPLAINS_DEFECT = 1e-5
+
 #: A numerical null space whose gap σ_{nonzero}/σ_{zero} is below this is ambiguous.
 MIN_GAP = 1e3
 

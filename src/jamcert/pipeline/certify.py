@@ -40,6 +40,7 @@ from ..rigidity.assembly import RigidSystem, assemble, balance_defect
 from ..tolerances import (
     DEFAULT_CONTACT_TOL,
     DENSE_DOF_LIMIT,
+    GAP_EXPLAINS_DEFECT,
     MAX_RATTLER_RESTARTS,
     NEAR_PAIR_BAND,
     NEAR_PAIR_SUGGEST_FACTOR,
@@ -427,9 +428,14 @@ def analyse_on(backbone: Backbone, *, solver, rank_rtol, rigorous, k, clock, pro
                       method=method, solvers=solvers)
         if alt.outcome.verdict == "not_jammed" and alt.outcome.evidence == "witness":
             return replace(alt, outcome=refuted_by_motion(alt.outcome, nulls.zero_rtol))
-        outcome = replace(outcome, checks={**outcome.checks, "approximate_stress": {
-            "zero_rtol": nulls.zero_rtol, "rank_rtol_floor": RANK_RTOL,
-            "fixed_floor_verdict": alt.outcome.verdict, "fixed_floor_reason": alt.outcome.reason}})
+        defect = balance_defect(system.A, f if outcome.f is None else outcome.f)
+        gaps = float(np.abs(backbone.contacts.zeta).max(initial=0.0))
+        record = {"zero_rtol": nulls.zero_rtol, "rank_rtol_floor": RANK_RTOL,
+                  "fixed_floor_verdict": alt.outcome.verdict, "fixed_floor_reason": alt.outcome.reason,
+                  "defect": defect, "max_contact_zeta": gaps}
+        if alt.outcome.verdict != "jammed" and side(gaps, GAP_EXPLAINS_DEFECT * defect) == BELOW:
+            return Analysis(backbone, unexplained_stress(outcome, record), system, nulls)
+        outcome = replace(outcome, checks={**outcome.checks, "approximate_stress": record})
     if rigorous and outcome.verdict == "jammed":
         proved_on = (backbone, system) if proof_packing is None else exact_backbone(proof_packing, backbone)
         outcome = attach_proof(outcome, *proved_on, k=k, clock=clock)
@@ -440,6 +446,28 @@ def analyse_on(backbone: Backbone, *, solver, rank_rtol, rigorous, k, clock, pro
                 "holds for a nearby network with an exact self-stress, not for this packing "
                 "(checks.approximate_stress)"))
     return Analysis(backbone, outcome, system, nulls)
+
+
+def unexplained_stress(outcome: Outcome, record: dict) -> Outcome:
+    """``inconclusive`` in place of a ``jammed`` that rested on an approximate self-stress
+    which the gaps do not explain.
+
+    An MD packing at pressure p has gaps ~1/p at its contacts, and its rigidity matrix has
+    an approximate self-stress because the network with the gaps closed has an exact one;
+    there the gap rule is meant to find it.  When the contacts touch (|ζ| far below the
+    stress's defect ‖A f‖/‖|A| |f|‖) and the fixed floor finds no self-stress, the geometry
+    itself has none: no nearby network explains it, and a strict first-order flex exists
+    (Farkas), too small for the motion check to resolve.  Measured (docs/stability.md,
+    Conditioning): near-concurrent normals at δ = 1e-5 … 1e-7 (|ζ| 2e-16, defect ~0.1 δ;
+    truth not jammed) and the snapped rectangular lattice (|ζ| 9e-14, defect ~3e-7).
+    """
+    return inconclusive(outcome.order, (
+        f"no exact self-stress: the auto rank rule counted sigma = {record['zero_rtol']:.3g} "
+        f"sigma_max as zero and found a network with that approximate stress jammed, but the "
+        f"contacts touch (max |zeta| = {record['max_contact_zeta']:.2g}), far closer than the "
+        f"stress's defect ||Af||/|| |A||f| || = {record['defect']:.2g} needs, so no nearby network "
+        "explains it; at the fixed rank floor: " + record["fixed_floor_reason"] + " "
+        "(checks.approximate_stress)"), {**outcome.checks, "approximate_stress": record})
 
 
 def refuted_by_motion(outcome: Outcome, zero_rtol: float) -> Outcome:

@@ -22,7 +22,7 @@ geometry, rigidity, opt, and its own submodules.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -252,10 +252,23 @@ def snap_to_contact(packing: Packing, *, contacts=None, forces=None, tol: float 
         order = {"auto": auto, "newton": ["newton"], "sqp": ["sqp"]}[method]
         allnet = None
     errors = []
+    inexact = None  # a result without an exact self-stress, kept in case no later route works
     for route in order:
         try:
-            return _snap_by(route, packing, allnet, contact_list, forces, grow, tol, max_iter,
-                            amin, lp_max_iter, sqp_max_iter, proposal, "; ".join(errors) or None)
+            res = _snap_by(route, packing, allnet, contact_list, forces, grow, tol, max_iter,
+                           amin, lp_max_iter, sqp_max_iter, proposal, "; ".join(errors) or None)
+            if res.residual <= tol or route == order[-1] or len(order) == 1:
+                return res
+            # a degenerate optimum whose gaps Gauss–Newton closed (several self-stresses):
+            # it touches but is not the jamming point, and its stress is approximate. The
+            # rectangular lattice shrunk by 1e-5: Newton left the ellipses rotated by 2.1e-7
+            # with ||Af||/|||A||f||| = 1.7e-7 (certify: no exact self-stress, inconclusive);
+            # the LP chain and the SQP come back to 1e-10 and 1e-16 rad (jammed, order 2)
+            errors.append(f"{ROUTE_NAMES[route]}: touching, but its self-stress is approximate "
+                          f"(||Af||/|||A||f||| = {res.residual:.2g} > tol {tol:g}: a degenerate "
+                          "optimum, not the jamming point)")
+            inexact = inexact or res
+            continue
         except SnapError as exc:
             if len(order) == 1:
                 raise
@@ -267,6 +280,8 @@ def snap_to_contact(packing: Packing, *, contacts=None, forces=None, tol: float 
                 skipped = f" ({', '.join(rest)} not tried: they would climb too)" if rest else ""
                 raise NotNearJammingError("snap_to_contact: " + "; ".join(errors) +
                                           skipped) from exc
+    if inexact is not None:  # the later routes failed: the touching result, with the reasons
+        return replace(inexact, newton_error="; ".join(errors))
     raise SnapError("snap_to_contact: every method failed: " + "; ".join(errors))
 
 
