@@ -50,3 +50,32 @@ def test_a_wrong_ray_is_refuted():
     # and the true certificate passes
     res, failures, _ = box_farkas(G, np.array([3.0]), np.zeros(2), np.ones(2), np.array([2.0]))
     assert not failures and res["farkas_margin"] == pytest.approx(1.0 / 5.0)
+
+
+@pytest.mark.parametrize("scale", [1.0, 1e-9])
+def test_clarabel_backend_agrees_with_the_highs_vertex(scale):
+    # a random box LP with a unique optimum (generic cost): both backends must return the
+    # same x and value, and multipliers that reproduce c = Gᵀy + z (the re-check); the
+    # rows HiGHS's vertex leaves inactive carry (almost) nothing in Clarabel's answer
+    rng = np.random.default_rng(3)
+    m, n = 40, 25
+    G = sp.random(m, n, density=0.3, random_state=4, format="csc") - sp.random(
+        m, n, density=0.1, random_state=5, format="csc")
+    g = -scale * rng.uniform(0.1, 1.0, m)   # x = 0 is feasible
+    c = rng.normal(size=n)
+    lo, up = -scale * np.ones(n), scale * np.ones(n)
+    h = solve_box_lp(c, G, g, lo, up)
+    k = solve_box_lp(c, G, g, lo, up, backend="clarabel")
+    assert h.status == k.status == "optimal", (h.backend_status, k.backend_status)
+    assert "clarabel" in k.backend_status
+    assert c @ k.x == pytest.approx(c @ h.x, rel=1e-7, abs=1e-12 * scale)
+    np.testing.assert_allclose(k.x, h.x, atol=1e-6 * scale)
+    inactive = h.y == 0
+    assert np.all(k.y >= -1e-9 * np.abs(k.y).max())
+    assert np.abs(k.y[inactive]).max(initial=0.0) <= 1e-6 * np.abs(k.y).max()
+
+
+def test_unknown_box_lp_backend_is_refused():
+    with pytest.raises(ValueError, match="backend"):
+        solve_box_lp(np.ones(1), sp.csc_matrix([[1.0]]), np.zeros(1), np.zeros(1), np.ones(1),
+                     backend="osqp")

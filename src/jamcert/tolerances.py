@@ -550,6 +550,12 @@ LP_MOVE_PENALTY = 1e-6
 #: weak contacts ~1e-3 of the mean.
 LP_ACTIVE = 1e-9
 
+#: The same for the multipliers of an interior point without crossover (Clarabel, the LP
+#: chain of disks): there inactive rows carry up to ~5e-8 of the largest and active ones
+#: ≥ 3e-4 (1000 MD disks, two LPs: this split matches HiGHS's vertex exactly; 10⁴ disks:
+#: 6-11 of ~18,900 rows differ, degenerate rows that the centre of the optimal face mixes).
+LP_ACTIVE_IPM = 1e-6
+
 #: A growing LP step is accepted when its gain after the size restoration is at least
 #: this fraction of the LP's δt (the usual 1/10 of trust-region methods).
 LP_ACCEPT_RATIO = 0.1

@@ -32,7 +32,8 @@ import dataclasses
 import time
 import warnings
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from functools import partial
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 import scipy.sparse as sp
@@ -542,10 +543,10 @@ class BoxLPResult:
     wall_time: float
 
 
-def solve_box_lp(c, G, g, lower, upper, *, farkas=True) -> BoxLPResult:
-    """min cᵀx  s.t.  G x ≥ g,  lower ≤ x ≤ upper, by HiGHS called directly (no cvxpy: the
-    snap's LP chain solves tens of sparse LPs with thousands of rows, where cvxpy's
-    canonicalisation would cost more than the simplex), with the answer re-checked.
+def solve_box_lp(c, G, g, lower, upper, *, farkas=True, backend="highs") -> BoxLPResult:
+    """min cᵀx  s.t.  G x ≥ g,  lower ≤ x ≤ upper, by HiGHS (or Clarabel) called directly
+    (no cvxpy: the snap's LP chain solves tens of sparse LPs with thousands of rows, where
+    cvxpy's canonicalisation would cost more than the solve), with the answer re-checked.
 
     Parameters
     ----------
@@ -558,12 +559,20 @@ def solve_box_lp(c, G, g, lower, upper, *, farkas=True) -> BoxLPResult:
         The ray costs a second solve (5 s after a 0.2 s solve on LP (13) of 1000 MD
         ellipses, docs/speed_vs_accuracy.md); a caller that treats "infeasible" as "error"
         anyway (the snap's LP chain) passes False and gets "error".
+    backend : {"highs", "clarabel"}
+        HiGHS: interior point with crossover, so ``y`` is a vertex's (inactive rows exactly
+        0). Clarabel: interior point only (QDLDL on the KKT system), ``y`` from the centre
+        of the optimal face (inactive rows ~1e-8 of the largest, degenerate rows mixed);
+        measured 3× faster than HiGHS on the snap's LPs of 10⁴ MD disks (3.4–3.9 against
+        11.3–11.4 s CPU, ~20,000 rows and columns) and 2.6× at 10³, slower on 3D ones
+        (docs/snap.md). Its infeasibility claims are not checked: "error".
 
     Returns
     -------
     BoxLPResult
     """
-    import highspy
+    if backend not in ("highs", "clarabel"):
+        raise ValueError(f"solve_box_lp: backend must be 'highs' or 'clarabel' (got {backend!r})")
 
     t0 = time.perf_counter()
     c = np.asarray(c, dtype=float)
@@ -584,35 +593,14 @@ def solve_box_lp(c, G, g, lower, upper, *, farkas=True) -> BoxLPResult:
     r[~(r > 0)] = 1.0
     Gs = (sp.diags(1.0 / r) @ Gs).tocsc()
     cm = float(np.abs(c * s).max(initial=0.0)) or 1.0
-    lp = highspy.HighsLp()
-    lp.num_col_, lp.num_row_ = n, m
-    lp.col_cost_ = c * s / cm
-    lp.col_lower_ = lower / s
-    lp.col_upper_ = upper / s
-    lp.row_lower_ = g / r
-    lp.row_upper_ = np.full(m, highspy.kHighsInf)
-    lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
-    lp.a_matrix_.start_ = Gs.indptr
-    lp.a_matrix_.index_ = Gs.indices
-    lp.a_matrix_.value_ = Gs.data
-    h = highspy.Highs()
-    h.setOptionValue("output_flag", False)
-    # interior point, then crossover to a vertex (exact multipliers): measured on the
-    # 500-sphere LP (1498 columns, 1360 rows) 0.37 s, against 2.4 s for dual simplex
-    h.setOptionValue("solver", "ipm")
-    h.setOptionValue("primal_feasibility_tolerance", 1e-10)
-    h.setOptionValue("dual_feasibility_tolerance", 1e-10)
-    h.passModel(lp)
-    h.run()
-    backend = h.modelStatusToString(h.getModelStatus())
+    run = _box_lp_clarabel if backend == "clarabel" else partial(_box_lp_highs, farkas=farkas)
+    raw = run(c * s / cm, Gs, g / r, lower / s, upper / s)
+    text = raw.text
     x = y = None
     residuals: dict[str, float] = {}
     status = "error"
-    if backend == "Optimal":
-        sol = h.getSolution()
-        x = s * np.asarray(sol.col_value, dtype=float)
-        y = cm * np.asarray(sol.row_dual, dtype=float) / r
-        z = cm * np.asarray(sol.col_dual, dtype=float) / s
+    if raw.x is not None:
+        x, y, z = s * raw.x, cm * raw.y / r, cm * raw.z / s
         if np.all(np.isfinite(x)) and np.all(np.isfinite(y)) and np.all(np.isfinite(z)):
             # re-checked on the original data, both absolutely (relative to the largest
             # |g|, |c|) and row by row / column by column in the scales above
@@ -632,20 +620,90 @@ def solve_box_lp(c, G, g, lower, upper, *, farkas=True) -> BoxLPResult:
             status = "optimal" if ok else "inaccurate"
         else:
             x = y = None
-    elif backend == "Infeasible" and farkas:
+    elif text == "Infeasible" and farkas:
         # the claim stands only with a dual ray that proves it on the original data
-        _, has_ray, ray = h.getDualRay()
-        if has_ray:
-            ray = np.asarray(ray, dtype=float) / r  # the multipliers of the unscaled rows
+        if raw.ray is not None:
+            ray = raw.ray / r  # the multipliers of the unscaled rows
             residuals, failures, y = box_farkas(G, g, lower, upper, ray)
             if failures:
-                backend += " (dual ray refuted: " + "; ".join(failures) + ")"
+                text += " (dual ray refuted: " + "; ".join(failures) + ")"
                 y = None
             else:
                 status = "infeasible"
         else:
-            backend += " (no dual ray)"
-    return BoxLPResult(status, x, y, residuals, backend, time.perf_counter() - t0)
+            text += " (no dual ray)"
+    return BoxLPResult(status, x, y, residuals, text, time.perf_counter() - t0)
+
+
+class _RawLP(NamedTuple):
+    """A backend's answer to the scaled box LP: its status text, and (x, y, z) when it
+    reports an optimum (z the column duals, c = Gᵀy + z) or its dual ray."""
+
+    text: str
+    x: np.ndarray | None = None
+    y: np.ndarray | None = None
+    z: np.ndarray | None = None
+    ray: np.ndarray | None = None
+
+
+def _box_lp_clarabel(c, G, g, lower, upper) -> _RawLP:
+    """The scaled box LP by Clarabel (no infeasibility certificate is read)."""
+    import clarabel
+
+    m, n = G.shape
+    eye = sp.identity(n, format="csc")
+    # G x ≥ g, x ≤ upper, x ≥ lower as A x + s = b, s ≥ 0; stationarity c + Aᵀ(z) = 0
+    A = sp.vstack([-G, eye, -eye], format="csc")
+    b = np.concatenate([-g, upper, -lower])
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    # QDLDL, not "auto": Clarabel 0.11's auto picks faer, 2.3-2.7x slower on these (10⁴ MD
+    # disks' LPs: 8.7-9.0 against 3.4-3.9 s CPU)
+    settings.direct_solve_method = "qdldl"
+    sol = clarabel.DefaultSolver(sp.csc_matrix((n, n)), c, A, b,
+                                 [clarabel.NonnegativeConeT(m + 2 * n)], settings).solve()
+    if str(sol.status).rsplit(".", 1)[-1] != "Solved":
+        return _RawLP(f"clarabel: {sol.status}")
+    z = np.asarray(sol.z, dtype=float)
+    # c = Gᵀy + (z_lower − z_upper): HiGHS's convention for the column duals
+    return _RawLP("Optimal (clarabel)", np.asarray(sol.x, dtype=float), z[:m],
+                  z[m + n:] - z[m:m + n])
+
+
+def _box_lp_highs(c, G, g, lower, upper, *, farkas) -> _RawLP:
+    """The scaled box LP by HiGHS (its dual ray after ``Infeasible`` when ``farkas``)."""
+    import highspy
+
+    m, n = G.shape
+    lp = highspy.HighsLp()
+    lp.num_col_, lp.num_row_ = n, m
+    lp.col_cost_ = c
+    lp.col_lower_ = lower
+    lp.col_upper_ = upper
+    lp.row_lower_ = g
+    lp.row_upper_ = np.full(m, highspy.kHighsInf)
+    lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
+    lp.a_matrix_.start_ = G.indptr
+    lp.a_matrix_.index_ = G.indices
+    lp.a_matrix_.value_ = G.data
+    h = highspy.Highs()
+    h.setOptionValue("output_flag", False)
+    # interior point, then crossover to a vertex (exact multipliers): measured on the
+    # 500-sphere LP (1498 columns, 1360 rows) 0.37 s, against 2.4 s for dual simplex
+    h.setOptionValue("solver", "ipm")
+    h.setOptionValue("primal_feasibility_tolerance", 1e-10)
+    h.setOptionValue("dual_feasibility_tolerance", 1e-10)
+    h.passModel(lp)
+    h.run()
+    text = h.modelStatusToString(h.getModelStatus())
+    if text == "Optimal":
+        sol = h.getSolution()
+        return _RawLP(text, np.asarray(sol.col_value, dtype=float),
+                      np.asarray(sol.row_dual, dtype=float), np.asarray(sol.col_dual, dtype=float))
+    if text == "Infeasible" and farkas:
+        _, has_ray, ray = h.getDualRay()
+        return _RawLP(text, ray=np.asarray(ray, dtype=float) if has_ray else None)
+    return _RawLP(text)
 
 
 def box_farkas(G, g, lower, upper, ray):

@@ -52,6 +52,7 @@ from ..rigidity.assembly import assemble
 from ..tolerances import (
     LP_ACCEPT_RATIO,
     LP_ACTIVE,
+    LP_ACTIVE_IPM,
     LP_CLIMB_LPS,
     LP_CREEP_DT,
     LP_CREEP_SLOPE,
@@ -191,7 +192,7 @@ def propose_contacts(packing: Packing, net: ContactNetwork | None = None) -> Pro
                     float(zs[0]), int((zs < 0).sum()), few)
 
 
-def _lp_step(current, dof, unit, grow, net, ell, penalised=True):
+def _lp_step(current, dof, unit, grow, net, ell, penalised=True, backend="highs"):
     """Solve the LP (module docstring) on the pairs of ``net``; (δQ, δt, y) or None.
 
     δQ = δQ⁺ − δQ⁻ with a cost of ``LP_MOVE_PENALTY``/(n u_k) per unit of |δQ_k|: moving
@@ -210,7 +211,8 @@ def _lp_step(current, dof, unit, grow, net, ell, penalised=True):
     if not penalised:  # the multipliers alone: those of a vertex, a self-stress exactly
         G = sp.hstack([A.T, sp.csc_matrix(c[:, None])], format="csc")
         bound = np.concatenate([ell * unit, [ell]])
-        res = solve_box_lp(np.r_[np.zeros(n), -1.0], G, -net.zeta, -bound, bound, farkas=False)
+        res = solve_box_lp(np.r_[np.zeros(n), -1.0], G, -net.zeta, -bound, bound, farkas=False,
+                           backend=backend)
         return (None if res.status != "optimal" else (res.x[:n], float(res.x[n]), res.y)), res
     G = sp.hstack([A.T, -A.T, sp.csc_matrix(c[:, None])], format="csc")
     penalty = LP_MOVE_PENALTY / (max(n, 1) * unit)
@@ -223,10 +225,10 @@ def _lp_step(current, dof, unit, grow, net, ell, penalised=True):
     return (res.x[:n] - res.x[n:2 * n], float(res.x[2 * n]), res.y), res
 
 
-def _active(multipliers):
-    """The pairs whose multiplier exceeds ``LP_ACTIVE`` × the largest, in standard order."""
+def _active(multipliers, rtol=LP_ACTIVE):
+    """The pairs whose multiplier exceeds ``rtol`` × the largest, in standard order."""
     top = max(max(multipliers.values(), default=0.0), 1e-300)
-    return sorted(k for k, v in multipliers.items() if v > LP_ACTIVE * top)
+    return sorted(k for k, v in multipliers.items() if v > rtol * top)
 
 
 def _plain_multipliers(current, dof, unit, grow, allnet, keep, ell):
@@ -241,7 +243,8 @@ def _plain_multipliers(current, dof, unit, grow, allnet, keep, ell):
     return {} if plain is None else dict(zip([keys[k] for k in sel], plain[2], strict=True))
 
 
-def _polish(current, multipliers, plain, grow, tol, max_iter, amin, degenerate_ok):
+def _polish(current, multipliers, plain, grow, tol, max_iter, amin, degenerate_ok,
+            rtol=LP_ACTIVE):
     """Newton polish at the end of the chain; (NewtonRounds, contacts).
 
     Three starts, in order: the active pairs and multipliers of the penalised LP (a
@@ -252,12 +255,12 @@ def _polish(current, multipliers, plain, grow, tol, max_iter, amin, degenerate_o
     at a trust radius far above the gaps).  Measured: at the end of the packing-generation chain
     the first two met a singular system.
     """
-    contacts = _active(multipliers)
+    contacts = _active(multipliers, rtol)
     for start in (lambda: multipliers, plain):
         found = start()
         if not found:
             continue
-        contacts = _active(found)
+        contacts = _active(found, rtol)
         try:
             return newton_rounds(current, contacts, np.array([found[k] for k in contacts]),
                                  grow, tol, max_iter, amin), contacts
@@ -303,6 +306,13 @@ def lp_chain(packing: Packing, proposed, grow, tol: float, max_iter: int, amin: 
     # are rattlers' moves, which the move penalty would merely tidy; without it the LP
     # has half the columns (1000 MD spheres: 0.9–1.5 s CPU per LP instead of 2.2–3.5 s)
     penalised = not packing.round
+    # disks: Clarabel's interior point (QDLDL) solves their LPs 2.6-3x faster than HiGHS's
+    # (10⁴ MD disks: 3.4-3.9 against 11.3-11.4 s CPU per LP; 10³: 0.09 against 0.24 s);
+    # not spheres (1000 MD spheres: 3.3 against 1.6-2.4 s) nor the penalised LPs, whose
+    # plain re-solve wants a vertex.  Its multipliers are the optimal face's centre's, so
+    # an active pair is one above LP_ACTIVE_IPM of the largest (docs/snap.md)
+    backend = "clarabel" if packing.round and d == 2 else "highs"
+    active_rtol = LP_ACTIVE_IPM if backend == "clarabel" else LP_ACTIVE
     current = packing
     allnet = all_pairs(current)
     listed = np.array([k in keep for k in net_keys(allnet)], dtype=bool)
@@ -329,7 +339,7 @@ def lp_chain(packing: Packing, proposed, grow, tol: float, max_iter: int, amin: 
                              | np.array([k in keep for k in keys], dtype=bool))
         net = allnet.select(sel)
         keys = [keys[k] for k in sel]
-        step_out, res = _lp_step(current, dof, unit, grow, net, ell, penalised)
+        step_out, res = _lp_step(current, dof, unit, grow, net, ell, penalised, backend)
         if step_out is None:
             ell *= 0.25
             history.append((None, None, None, None, ell, 0, False, res.wall_time))
@@ -340,7 +350,7 @@ def lp_chain(packing: Packing, proposed, grow, tol: float, max_iter: int, amin: 
         local = dof.expand(dQ)
         step = max(np.abs(local[:, :d]).max() / amin, np.abs(local[:, d:]).max(initial=0.0),
                    abs(dt))
-        act = y > LP_ACTIVE * max(float(y.max(initial=0.0)), 1e-300)
+        act = y > active_rtol * max(float(y.max(initial=0.0)), 1e-300)
         loaded = np.zeros(packing.n, dtype=bool)
         loaded[net.i[act]] = loaded[net.j[act]] = True
         lmove = float(np.abs(local[loaded]).max(initial=0.0) / amin) if loaded.any() else 0.0
@@ -413,7 +423,8 @@ def lp_chain(packing: Packing, proposed, grow, tol: float, max_iter: int, amin: 
                 plain = (partial(_plain_multipliers, current, dof, unit, grow, allnet, keep, ell)
                          if penalised else dict)
                 out, contacts = _polish(current, dict(zip(keys, y, strict=True)), plain,
-                                        grow, tol, max_iter, amin, degenerate_ok=done)
+                                        grow, tol, max_iter, amin, degenerate_ok=done,
+                                        rtol=active_rtol)
             except SnapError as exc:  # not yet close enough: go on
                 polish_error = str(exc)
                 polish_failed = polish_failed + 1 if creep else 0
