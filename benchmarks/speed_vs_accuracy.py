@@ -151,12 +151,21 @@ def packings(quick, cache=CACHE):
 SO_LATTICES = (10, 20, 30)
 
 
+#: the periodic lattices stage 4 adds (`scenes.periodic_rectangular_lattice`, α = 1.5): nothing
+#: frozen, nx + ny self-stresses, nx·ny + nx + ny − 2 floppy modes (46, 118, 438), not jammed
+#: (t* < 0: the row slides open the flat contacts at second order)
+SO_PERIODIC = (6, 10, 20)
+
+
 def second_order_packings(quick):
-    """(name, N, packing) that stage 4 adds to the set: rectangular lattices (not in --quick)."""
+    """(name, N, packing) that stage 4 adds to the set: frozen-ring and periodic rectangular
+    lattices (not in --quick)."""
     if quick:
         return []
-    return [(f"rectangular_lattice {nx}x{nx}", (nx - 2) ** 2, scenes.rectangular_lattice(nx, nx, alpha=2.0))
-            for nx in SO_LATTICES]
+    return ([(f"rectangular_lattice {nx}x{nx}", (nx - 2) ** 2, scenes.rectangular_lattice(nx, nx, alpha=2.0))
+             for nx in SO_LATTICES]
+            + [(f"periodic_rectangular_lattice {nx}x{nx}", nx * nx, scenes.periodic_rectangular_lattice(nx, nx))
+               for nx in SO_PERIODIC])
 
 
 def systems(plist):
@@ -523,6 +532,13 @@ SDP_DENSE_MAX_FLOPPY = 70
 SDP_CP_MAX_FLOPPY = 400
 #: eigenpairs near the shift asked of shift-invert and LOBPCG (hk_test asks 4)
 N_EIGS = 4
+#: LOBPCG stops at residual LOBPCG_RTOL·‖H_k‖ (an absolute 1e-12 is below eps‖H_k‖ at
+#: k ~ 10⁶·k_ref, so it ran to LOBPCG_MAXITER however close it was), or after LOBPCG_MAXITER
+LOBPCG_RTOL = 1e-12
+LOBPCG_MAXITER = 500
+#: ILU preconditioner of H_k + ‖H‖∞I: SuperLU's drop tolerance (1e-4: accurate on every
+#: trial packing, 40–500 iterations)
+ILU_DROP_TOL = 1e-4
 
 
 def margin_error(value, ref, tol):
@@ -588,13 +604,46 @@ def hk_row_values(d, lam, X):
     return row
 
 
-def lobpcg_hk(Hk, n_eigs=N_EIGS, maxiter=500):
-    """The smallest eigenpairs of H_k by LOBPCG, no preconditioner (as stage 1): (λ, X, its)."""
+def lobpcg_hk(Hk, norm_hk, precond=None, hinf=None, n_eigs=N_EIGS, maxiter=LOBPCG_MAXITER):
+    """The smallest eigenpairs of H_k by LOBPCG, stopping at residual LOBPCG_RTOL·‖H_k‖:
+    (λ, X, iterations, preconditioner label).  ``precond``: None (as stage 1), "ldl" or "ilu"
+    (`hk_preconditioner`, with ``hinf`` = ‖H‖∞); building it is part of the time."""
     from scipy.sparse.linalg import lobpcg
 
+    M, label = hk_preconditioner(Hk, precond, hinf) if precond else (None, None)
     X = np.random.default_rng(0).standard_normal((Hk.shape[0], n_eigs))
-    out = lobpcg(Hk, X, largest=False, tol=1e-12, maxiter=maxiter, retLambdaHistory=True)
-    return out[0], out[1], (len(out[2]) if len(out) > 2 else 0)
+    out = lobpcg(Hk, X, M=M, largest=False, tol=LOBPCG_RTOL * norm_hk, maxiter=maxiter,
+                 retLambdaHistory=True)
+    return out[0], out[1], (len(out[2]) if len(out) > 2 else 0), label
+
+
+def gershgorin_bound(H):
+    """max_i Σ_j |H_ij| ≥ ‖H‖₂, so H_k + bound·I = k A Aᵀ + (bound·I − H) ⪰ 0."""
+    return float(abs(H).sum(axis=1).max())
+
+
+def hk_preconditioner(Hk, kind, hinf):
+    """A symmetric positive-definite preconditioner T ≈ (H_k + σI)⁻¹ for LOBPCG, and its label.
+
+    LOBPCG needs T ≻ 0 (Knyazev 2001).  H_k − (−σ)I is shifted by σ = 10⁻²·‖H‖∞ first, raised
+    ×10 while the LDLᵀ inertia of H_k + σI counts a negative pivot (an indefinite H_k: the
+    lattices), and capped at the Gershgorin bound ‖H‖∞ (`gershgorin_bound`), where
+    H_k + σI ⪰ 0 holds for any k.  A σ just above −λ_min makes T close to shift-invert near
+    λ_min (fast); σ = ‖H‖∞ is always safe (slower: 4–7× more iterations on the MD H_k in a
+    trial run).  ``kind``: "ldl", T by the full qdldl LDLᵀ (`ldl_inverse_operator`);
+    "ilu", T by SuperLU's incomplete LU of H_k + ‖H‖∞·I (drop tolerance ILU_DROP_TOL).
+    """
+    from scipy.sparse.linalg import LinearOperator, spilu
+
+    n = Hk.shape[0]
+    if kind == "ilu":
+        il = spilu((Hk + hinf * sp.identity(n, format="csc")).tocsc(), drop_tol=ILU_DROP_TOL,
+                   fill_factor=10)
+        return LinearOperator((n, n), matvec=il.solve, dtype=float), "ILU, σ = ‖H‖∞"
+    sigma, tries = 1e-2 * hinf, 1
+    while sigma < hinf and ldl_inertia(Hk, -sigma) != 0:
+        sigma, tries = min(10.0 * sigma, hinf), tries + 1
+    return ldl_inverse_operator(Hk, -sigma), f"σ = {sigma / hinf:.0e}·‖H‖∞, {tries} LDLᵀ"
 
 
 def shift_invert_hk(Hk, shift, n_eigs=N_EIGS):
@@ -668,12 +717,16 @@ def second_order_rows(name, n, p, c, system):
         add("H_k shift-invert (eigsh + qdldl)", t, status=type(res).__name__)
     else:
         add("H_k shift-invert (eigsh + qdldl)", t, **hk_row_values(d, *res))
-    res, t = _quiet(lobpcg_hk, d["Hk"])
-    if isinstance(res, Exception):
-        add("H_k LOBPCG (no preconditioner)", t, status=type(res).__name__)
-    else:
-        add("H_k LOBPCG (no preconditioner)", t, status=f"{res[2]} iterations",
-            **hk_row_values(d, res[0], res[1]))
+    hinf = gershgorin_bound(d["H"])
+    for precond, label in ((None, "H_k LOBPCG (no preconditioner)"),
+                           ("ldl", "H_k LOBPCG (LDLᵀ of H_k + σI)"),
+                           ("ilu", "H_k LOBPCG (ILU of H_k + ‖H‖∞I)")):
+        res, t = _quiet(lobpcg_hk, d["Hk"], d["norm_hk"], precond, hinf)
+        if isinstance(res, Exception):
+            add(label, t, status=type(res).__name__)
+        else:
+            status = f"{res[2]} it" + (f", {res[3]}" if res[3] else "")
+            add(label, t, status=status, **hk_row_values(d, res[0], res[1]))
     # the counts of hk_test: below 0 (one stress) and below DECISION_BAND·tol (several)
     for shift, label in ((0.0, "0"), (DECISION_BAND * tol, "10·tol")):
         neg, t = _quiet(ldl_inertia, d["Hk"], shift)
@@ -797,8 +850,10 @@ def main(argv=None):
         srows += stress_rows(name, n, system.A, solvers)
         if c.verdict == "jammed" and c.self_stress is not None:
             prows += proof_rows(name, n, p, c, system)
-    for name, n, p, c, system, _ in sysrows + sorows:
-        if c.verdict == "jammed" and c.self_stress is not None:
+    # the benchmark set's jammed packings, and every added lattice with a strict self-stress
+    # (the periodic ones are not jammed: their margins must come out negative)
+    for name, n, p, c, system, _ in [r for r in sysrows if r[3].verdict == "jammed"] + sorows:
+        if c.self_stress is not None:
             print(f"stage 4, {name}: N_f = {system.A.shape[0]}", flush=True)
             orows += second_order_rows(name, n, p, c, system)
     fmt = {"t": ".3g", "rel_res": ".1e", "min/max f": ".3g", "value": ".4g", "ratio": ".3g", "k": ".2g",

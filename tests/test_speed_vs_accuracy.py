@@ -171,3 +171,37 @@ def test_the_inertia_count_equals_the_number_of_negative_dense_eigenvalues(latti
     assert gaps.size >= 3
     for j in gaps[:4]:
         assert ldl_inertia(d["Hk"], 0.5 * (ref[j] + ref[j + 1])) == j + 1
+
+
+#: preconditioned LOBPCG against dense eigh (docs/speed_vs_accuracy.md, stage 4: 2e-12 … 1e-8)
+LOBPCG_PRECOND_REL = 1e-8
+
+
+def test_preconditioned_lobpcg_finds_lambda_min_where_the_plain_one_does_not(lattice_rows):
+    """On the indefinite H_k of the 6 × 6 lattice, LOBPCG with the LDLᵀ or ILU preconditioner
+    returns the dense λ_min (which shift-invert does not); without one it stops short."""
+    d, rows = lattice_rows
+    for label in ("H_k LOBPCG (LDLᵀ of H_k + σI)", "H_k LOBPCG (ILU of H_k + ‖H‖∞I)"):
+        r = rows[label]
+        assert r["margin"] < 0 and r["rel_err"] < LOBPCG_PRECOND_REL, r
+        assert r["eig_res"] < 1e-11 and r["agrees"], r
+    assert rows["H_k LOBPCG (no preconditioner)"]["rel_err"] > 1e-3
+
+
+def test_the_ldl_preconditioner_is_positive_definite_on_a_periodic_lattice():
+    """The σ ladder stops at an H_k + σI with no negative pivot: the dense λ_min + σ > 0,
+    and LOBPCG with it matches the dense λ_min of the periodic 4 × 4 lattice's H_k."""
+    p = scenes.periodic_rectangular_lattice(4, 4)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        c = certify(p)
+        d = sva.second_order_setup(p, c, c.details["system"])
+    hinf = sva.gershgorin_bound(d["H"])
+    assert hinf >= np.abs(np.linalg.eigvalsh(d["H"].toarray())).max()
+    ref = d["ref_eigs"][0]
+    assert ref < 0
+    T, label = sva.hk_preconditioner(d["Hk"], "ldl", hinf)
+    sigma = float(label.split("σ = ")[1].split("·")[0]) * hinf
+    assert ref + sigma > 0
+    lam, X, _, _ = sva.lobpcg_hk(d["Hk"], d["norm_hk"], "ldl", hinf)
+    assert abs(lam.min() - ref) < LOBPCG_PRECOND_REL * abs(ref)
