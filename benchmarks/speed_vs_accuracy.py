@@ -164,7 +164,8 @@ def second_order_packings(quick):
         return []
     return ([(f"rectangular_lattice {nx}x{nx}", (nx - 2) ** 2, scenes.rectangular_lattice(nx, nx, alpha=2.0))
              for nx in SO_LATTICES]
-            + [(f"periodic_rectangular_lattice {nx}x{nx}", nx * nx, scenes.periodic_rectangular_lattice(nx, nx))
+            + [(f"periodic_rectangular_lattice {nx}x{nx}", nx * nx,
+                scenes.periodic_rectangular_lattice(nx, nx))
                for nx in SO_PERIODIC])
 
 
@@ -473,8 +474,135 @@ def mp_reference(r, PA, PB, derivs, dps=50):
     return lam, zeta, np.array([float(g) for g in grad]), hess
 
 
-def geometry_rows(count, n_hess, seed=0):
-    """Stage 3: Newton against bisection, and float ζ and derivatives against mpmath."""
+#: working precision of the arb reference (bits; ~60 digits)
+FLINT_PREC = 200
+
+
+def have_flint():
+    """python-flint is an optional extra of this benchmark only (``pip install python-flint``)."""
+    try:
+        import flint  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def _skew(dim, phi):
+    """[φ]× (3D) or φ·[[0, −1], [1, 0]] (2D): the generator combination of the exponential chart."""
+    if dim == 2:
+        return [[0.0, -phi[0]], [phi[0], 0.0]]
+    return [[0.0, -phi[2], phi[1]], [phi[2], 0.0, -phi[0]], [-phi[1], phi[0], 0.0]]
+
+
+def _ser_solve(Y, b):
+    """Y⁻¹ b for a 2 × 2 or 3 × 3 matrix of arb series, by the adjugate (no pivoting needed:
+    Y is positive definite, its determinant a ball away from 0)."""
+    if len(b) == 2:
+        det = Y[0][0] * Y[1][1] - Y[0][1] * Y[1][0]
+        adj = [[Y[1][1], -Y[0][1]], [-Y[1][0], Y[0][0]]]
+    else:
+        def c(i, j):
+            r = [q for q in range(3) if q != i]
+            s = [q for q in range(3) if q != j]
+            return Y[r[0]][s[0]] * Y[r[1]][s[1]] - Y[r[0]][s[1]] * Y[r[1]][s[0]]
+        adj = [[c(j, i) * (1 if (i + j) % 2 == 0 else -1) for j in range(3)] for i in range(3)]
+        det = Y[0][0] * adj[0][0] + Y[0][1] * adj[1][0] + Y[0][2] * adj[2][0]
+    inv_det = 1 / det
+    return [sum((adj[i][j] * b[j] for j in range(len(b))), 0 * det) * inv_det for i in range(len(b))]
+
+
+def _flint_F(lam, r, PA, PB, v, a):
+    """The arb series in t of F(λ + a t, x₀ + t v) to order t² (Eq. 25-27), x = [δr_A, φ_A, δr_B,
+    φ_B] as in `pw_derivatives`; rotations R = exp(t[v_φ]×) = I + tK + t²K²/2 + O(t³), P → R P Rᵀ."""
+    import flint
+
+    d = r.size
+    nl = d + (1 if d == 2 else 3)
+
+    def ser(c0, c1=0.0, c2=0.0):
+        return flint.arb_series([c0, c1, c2], prec=3)
+
+    def rotated(P, phi):
+        K = np.array(_skew(d, phi))
+        K2 = K @ K
+        R = [[ser(float(i == j), K[i, j], 0.5 * K2[i, j]) for j in range(d)] for i in range(d)]
+        RP = [[sum((R[i][q] * float(P[q, j]) for q in range(d)), ser(0.0)) for j in range(d)] for i in range(d)]
+        return [[sum((RP[i][q] * R[j][q] for q in range(d)), ser(0.0)) for j in range(d)] for i in range(d)]
+
+    lt = flint.arb_series([lam, flint.arb(a)], prec=3)
+    pa, pb = rotated(PA, v[d:nl]), rotated(PB, v[nl + d:])
+    rr = [ser(float(r[i]), float(v[nl + i] - v[i])) for i in range(d)]
+    Y = [[lt * pb[i][j] + (1 - lt) * pa[i][j] for j in range(d)] for i in range(d)]
+    n = _ser_solve(Y, rr)
+    return lt * (1 - lt) * sum((rr[i] * n[i] for i in range(d)), ser(0.0))
+
+
+def _coef(series, k):
+    """The t^k coefficient of an arb series (arb drops trailing exact zeros)."""
+    import flint
+
+    c = series.coeffs()
+    return c[k] if k < len(c) else flint.arb(0)
+
+
+def flint_reference(r, PA, PB, derivs, lam0, prec=FLINT_PREC):
+    """Rigorous enclosures (arb balls) of λ*, ζ, ∇ζ and, with ``derivs``, ∇²ζ at the float data.
+
+    λ* is refined by Newton on F′ from ``lam0`` and then *enclosed*: F′ > 0 at the lower end of
+    the ball and F′ < 0 at its upper end, both certain in arb, and F concave on [0, 1], so the
+    one root of F′ lies inside.  ζ = F(λ*) − 1 and, by the envelope theorem, ∇ζ = F_x(λ*) and
+    ∇²ζ = F_xx − F_xλ F_λx / F_λλ are evaluated on that ball, their derivatives exact Taylor
+    coefficients of `_flint_F` (no finite differences).  Returns (λ, ζ, [∂ζ], [[∂²ζ]] or None)
+    as arb balls, or None when the enclosure of λ* fails.
+    """
+    import flint
+
+    flint.ctx.prec = prec
+    nv = 2 * (r.size + (1 if r.size == 2 else 3))
+    zero = np.zeros(nv)
+    lam = flint.arb(float(lam0))
+    for _ in range(8):  # Newton on F′ at the midpoint: quadratic from a float start
+        c = _flint_F(lam, r, PA, PB, zero, 1.0)
+        lam = flint.arb((lam - _coef(c, 1) / (2 * _coef(c, 2))).mid())
+    delta = flint.arb(2.0) ** (20 - prec)
+    lo, hi = lam - delta, lam + delta
+    if not (_coef(_flint_F(lo.mid(), r, PA, PB, zero, 1.0), 1) > 0
+            and _coef(_flint_F(hi.mid(), r, PA, PB, zero, 1.0), 1) < 0):
+        return None
+    lam = lo.union(hi)
+    zeta = _coef(_flint_F(lam, r, PA, PB, zero, 0.0), 0) - 1
+    eye = np.eye(nv)
+    grad = [_coef(_flint_F(lam, r, PA, PB, eye[i], 0.0), 1) for i in range(nv)]
+    if not derivs:
+        return lam, zeta, grad, None
+
+    def d2(v, a):  # D²F[(v, a), (v, a)] = 2 · (coefficient of t²)
+        return 2 * _coef(_flint_F(lam, r, PA, PB, v, a), 2)
+
+    Fll = d2(zero, 1.0)
+    dxx = [d2(eye[i], 0.0) for i in range(nv)]
+    Fxl = [(d2(eye[i], 1.0) - dxx[i] - Fll) / 2 for i in range(nv)]
+    hess = [[None] * nv for _ in range(nv)]
+    for i in range(nv):
+        for j in range(i, nv):
+            fxx = dxx[i] if i == j else (d2(eye[i] + eye[j], 0.0) - dxx[i] - dxx[j]) / 2
+            hess[i][j] = hess[j][i] = fxx - Fxl[i] * Fxl[j] / Fll
+    return lam, zeta, grad, hess
+
+
+def ball_error(x, balls):
+    """(max |x − mid|, max radius) of float values against arb balls, elementwise."""
+    x = np.asarray(x, float).ravel()
+    b = [q for row in balls for q in (row if isinstance(row, list) else [row])]
+    mids = np.array([float(q.mid()) for q in b])
+    rads = np.array([float(q.rad()) for q in b])
+    return np.abs(x - mids), rads
+
+
+def geometry_rows(count, n_hess, seed=0, with_flint=None):
+    """Stage 3: Newton against bisection, and float ζ and derivatives against mpmath (and,
+    when python-flint is installed, against rigorous arb enclosures: `flint_reference`)."""
+    with_flint = have_flint() if with_flint is None else with_flint
     rng = np.random.default_rng(seed)
     rows, pair_rows = [], []
     for dim in (2, 3):
@@ -494,14 +622,18 @@ def geometry_rows(count, n_hess, seed=0):
             lb = all_bisect(r, PA, PB)
         tb = (time.process_time() - t) / (reps * count)
         for q, (rq, pa, pb, aspect, _) in enumerate(pairs):
+            t = time.process_time()
             lam_mp, z_mp, g_mp, h_mp = mp_reference(rq, pa, pb, q < n_hess)
-            z, _, g, hs, _ = pw_derivatives(np.zeros(dim), pa, rq, pb, -1.0)
-            e = {"dim": dim, "aspect": aspect, "zeta": float(z_mp),
+            t_mp = time.process_time() - t
+            z, lf, g, hs, _ = pw_derivatives(np.zeros(dim), pa, rq, pb, -1.0)
+            e = {"dim": dim, "aspect": aspect, "zeta": float(z_mp), "t_mp": t_mp, "mp_hess": h_mp is not None,
                  "err_lam_newton": abs(float(ln[q] - lam_mp)), "err_lam_bisect": abs(float(lb[q] - lam_mp)),
                  "err_zeta": abs(float(z - z_mp)) / (1.0 + float(z_mp)),
                  "err_grad": float(np.abs(g - g_mp).max() / np.abs(g_mp).max())}
             if h_mp is not None:
                 e["err_hess"] = float(np.abs(hs - h_mp).max() / np.abs(h_mp).max())
+            if with_flint:
+                e.update(flint_errors(rq, pa, pb, lf, ln[q], z, g, hs, lam_mp, z_mp, g_mp, h_mp))
             pair_rows.append(e)
         mine = [e for e in pair_rows if e["dim"] == dim]
         shape = "ellipses" if dim == 2 else "ellipsoids"
@@ -519,7 +651,59 @@ def geometry_rows(count, n_hess, seed=0):
                      "max_err": max(hh) if hh else None, "of": "∇²ζ, relative to max-entry of ∇²ζ"})
         rows.append({**base, "method": "λ* Newton vs bisection",
                      "max_err": float(np.abs(ln - lb).max()), "of": "λ_N − λ_B (abs)"})
+        mp_h = [e["t_mp"] for e in mine if e["mp_hess"]]
+        mp_g = [e["t_mp"] for e in mine if not e["mp_hess"]]
+        rows.append({**base, "count": len(mp_h), "method": "reference: mpmath 50 digits, with ∇²ζ",
+                     "t_pair": float(np.mean(mp_h)) if mp_h else None, "of": "time of the reference"})
+        rows.append({**base, "count": len(mp_g), "method": "reference: mpmath 50 digits, no ∇²ζ",
+                     "t_pair": float(np.mean(mp_g)) if mp_g else None, "of": "time of the reference"})
+        if with_flint:
+            fl = [e for e in mine if "t_flint" in e]
+            rows.append({**base, "count": len(fl), "method": f"reference: arb balls ({FLINT_PREC} bits), with ∇²ζ",
+                         "t_pair": float(np.mean([e["t_flint"] for e in fl])),
+                         "max_err": max(e["flint_rad"] for e in fl),
+                         "of": f"largest radius, relative; {count - len(fl)} not enclosed"})
+            for key, what in (("fl_err_lam", "λ* Newton"), ("fl_err_zeta", "ζ"), ("fl_err_grad", "∇ζ"),
+                              ("fl_err_hess", "∇²ζ")):
+                rows.append({**base, "count": len(fl), "method": f"{what} (float) against arb",
+                             "max_err": max(e[key] for e in fl), "of": "as the mpmath row, every pair"})
+            rows.append({**base, "count": len(fl), "method": "mpmath reference against arb",
+                         "max_err": max(e["mp_vs_fl"] for e in fl),
+                         "of": "λ*, ζ at 50 digits; ∇ζ, ∇²ζ as doubles"})
     return rows, pair_rows
+
+
+def flint_errors(r, PA, PB, lam_f, lam_newton, z, g, hs, lam_mp, z_mp, g_mp, h_mp):
+    """The float results of one pair against the arb enclosures of `flint_reference` (with
+    ∇²ζ on every pair), and the mpmath reference's own distance from them."""
+    import mpmath as mp
+
+    t = time.process_time()
+    ref = flint_reference(r, PA, PB, True, lam_f)
+    out = {"t_flint": time.process_time() - t}
+    if ref is None:
+        return out
+    lam, zeta, grad, hess = ref
+
+    def hi(ball):  # the midpoint at the mpmath working precision
+        return mp.mpf(ball.mid().str(60, radius=False))
+
+    eg, rg = ball_error(g, grad)
+    eh, rh = ball_error(hs, hess)
+    gmax = max(abs(float(q.mid())) for q in grad)
+    hmax = max(abs(float(q.mid())) for row in hess for q in row)
+    zf = float(zeta.mid())
+    mp_vs = [abs(float(lam_mp - hi(lam))), abs(float(z_mp - hi(zeta))) / (1 + zf),
+             float(ball_error(g_mp, grad)[0].max() / gmax)]
+    if h_mp is not None:
+        mp_vs.append(float(ball_error(h_mp, hess)[0].max() / hmax))
+    out.update({"fl_err_lam": ball_error([lam_newton], [lam])[0][0],
+                "fl_err_zeta": ball_error([z], [zeta])[0][0] / (1 + zf),
+                "fl_err_grad": float(eg.max() / gmax), "fl_err_hess": float(eh.max() / hmax),
+                "flint_rad": float(max(float(lam.rad()), float(zeta.rad()) / (1 + zf), rg.max() / gmax,
+                                       rh.max() / hmax)),
+                "mp_vs_fl": max(mp_vs)})
+    return out
 
 
 # ------------------------------------------------------------------ stage 4

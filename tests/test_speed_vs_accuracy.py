@@ -106,6 +106,39 @@ def test_newton_bisection_and_float_derivatives_agree_with_mpmath_to_the_stated_
     assert len(agree) == 2 and all(r["max_err"] < LAMBDA_AGREE for r in agree)
 
 
+def test_arb_reference_encloses_the_sphere_values():
+    """The arb balls contain the closed forms of spheres (λ* = a_A/(a_A + a_B), ζ, ∂ζ/∂r_B and
+    ∂²ζ/∂r_B² = 2I/(a_A + a_B)², rotations inert), and their radii are below 1e-45."""
+    flint = pytest.importorskip("flint")
+    aA, aB = 1.0, 2.5
+    r = np.array([1.2, -2.0, 2.9])
+    lam, zeta, grad, hess = sva.flint_reference(r, aA**2 * np.eye(3), aB**2 * np.eye(3), True, 0.3)
+    s = flint.arb(aA + aB)
+    rr = [flint.arb(float(x)) for x in r]
+    assert lam.contains(flint.arb(aA) / s)
+    assert zeta.contains(sum(x * x for x in rr) / s**2 - 1)
+    for i in range(3):
+        assert grad[6 + i].contains(2 * rr[i] / s**2) and grad[i].contains(-2 * rr[i] / s**2)
+        assert grad[3 + i].contains(0) and grad[9 + i].contains(0)
+        for j in range(3):
+            assert hess[6 + i][6 + j].contains(2 * float(i == j) / s**2)
+    assert max(float(b.rad()) for b in [lam, zeta, *grad, *sum(hess, [])]) < 1e-45
+
+
+def test_float_results_and_the_mpmath_reference_lie_within_the_stated_bounds_of_the_arb_balls():
+    pytest.importorskip("flint")
+    rows, pairs = sva.geometry_rows(4, 1, seed=5, with_flint=True)
+    for e in pairs:
+        assert e["flint_rad"] < 1e-45, e  # every pair enclosed, tightly
+        assert e["mp_vs_fl"] < 1e-40, e  # mpmath's 50 digits agree with the balls
+        assert e["fl_err_lam"] < LAMBDA_AGREE and e["fl_err_zeta"] < ZETA_REL, e
+        assert e["fl_err_grad"] < GRAD_REL and e["fl_err_hess"] < HESS_REL, e
+    # the arb ∇²ζ of the one pair mpmath also did agrees with mpmath's error measure
+    for e in pairs:
+        if "err_hess" in e:
+            assert abs(e["err_hess"] - e["fl_err_hess"]) < 1e-18, e
+
+
 # ------------------------------------------------------------------ stage 4
 #: the bounds docs/speed_vs_accuracy.md states for stage 4
 SDP_RECHECK_REL = 1e-10  # the SDP's t against −λ_max(H_V(f)) recomputed from f
