@@ -511,6 +511,13 @@ def _ser_solve(Y, b):
     return [sum((adj[i][j] * b[j] for j in range(len(b))), 0 * det) * inv_det for i in range(len(b))]
 
 
+def _ser_product(X, Y):
+    """X Y of square matrices (lists of rows) of arb series or floats."""
+    n = len(X)
+    return [[sum(X[i][q] * Y[q][j] for q in range(1, n)) + X[i][0] * Y[0][j] for j in range(n)]
+            for i in range(n)]
+
+
 def _flint_F(lam, r, PA, PB, v, a):
     """The arb series in t of F(λ + a t, x₀ + t v) to order t² (Eq. 25-27), x = [δr_A, φ_A, δr_B,
     φ_B] as in `pw_derivatives`; rotations R = exp(t[v_φ]×) = I + tK + t²K²/2 + O(t³), P → R P Rᵀ."""
@@ -526,8 +533,8 @@ def _flint_F(lam, r, PA, PB, v, a):
         K = np.array(_skew(d, phi))
         K2 = K @ K
         R = [[ser(float(i == j), K[i, j], 0.5 * K2[i, j]) for j in range(d)] for i in range(d)]
-        RP = [[sum((R[i][q] * float(P[q, j]) for q in range(d)), ser(0.0)) for j in range(d)] for i in range(d)]
-        return [[sum((RP[i][q] * R[j][q] for q in range(d)), ser(0.0)) for j in range(d)] for i in range(d)]
+        Pf = [[float(x) for x in row] for row in P]
+        return _ser_product(_ser_product(R, Pf), [list(col) for col in zip(*R, strict=True)])
 
     lt = flint.arb_series([lam, flint.arb(a)], prec=3)
     pa, pb = rotated(PA, v[d:nl]), rotated(PB, v[nl + d:])
@@ -659,7 +666,8 @@ def geometry_rows(count, n_hess, seed=0, with_flint=None):
                      "t_pair": float(np.mean(mp_g)) if mp_g else None, "of": "time of the reference"})
         if with_flint:
             fl = [e for e in mine if "t_flint" in e]
-            rows.append({**base, "count": len(fl), "method": f"reference: arb balls ({FLINT_PREC} bits), with ∇²ζ",
+            rows.append({**base, "count": len(fl),
+                         "method": f"reference: arb balls ({FLINT_PREC} bits), with ∇²ζ",
                          "t_pair": float(np.mean([e["t_flint"] for e in fl])),
                          "max_err": max(e["flint_rad"] for e in fl),
                          "of": f"largest radius, relative; {count - len(fl)} not enclosed"})
