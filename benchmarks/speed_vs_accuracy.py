@@ -90,6 +90,13 @@ SUPPORT_RTOL = 1e-6  # f_c > SUPPORT_RTOL·max f counts as carrying force
 MD_SET = (("disks", 100, 1e6, 1), ("ellipses", 100, 1e6, 1), ("spheres", 100, 1e6, 1),
           ("ellipsoids", 100, 1e4, 1), ("disks", 1000, 1e6, 1), ("ellipses", 1000, 1e4, 1),
           ("spheres", 1000, 1e6, 3))  # (shape, N, p, seed): seed 3 is bench_snap's cached spheres
+#: --heavy adds these (stage 1 only): 1000 MD ellipsoids (p = 1e4, bench_snap's cached packing)
+HEAVY_MD_SET = (("ellipsoids", 1000, 1e4, 1),)
+#: packings whose snap is not tried and that are not certified: the snap of the 1000 MD
+#: ellipsoids had not finished after 8 CPU min and certify's LP (14) on their MD list after
+#: 3 CPU min (trial runs, stopped); stage 1 runs on the backbone of the MD list (`md_list_system`)
+NO_SNAP = {("ellipsoids", 1000)}
+NOT_SNAPPED = ", MD list, not snapped"
 #: above this many contacts OSQP is not run on LP (13) in the A form (measured here: 12 s at
 #: M = 281 and 68 s at M = 551, for answers that failed the re-check, "inaccurate")
 OSQP_MAX_M = 300
@@ -116,6 +123,10 @@ def md_packing(shape, n, pressure, cache=CACHE, seed=1):
 
     stem = os.path.join(cache, f"{shape}-n{n}-p{pressure:g}-s{seed}")
     label = f"MD {shape} p={pressure:g}"
+    if (shape, n) in NO_SNAP:
+        from bench_snap import our_packing
+
+        return label + NOT_SNAPPED, our_packing(cache, shape, n, pressure, seed)[0]
     if os.path.exists(stem + ".snapped.json"):
         return label + ", snapped", read_packing(stem + ".snapped.json").packing
     os.makedirs(cache, exist_ok=True)
@@ -133,14 +144,15 @@ def md_packing(shape, n, pressure, cache=CACHE, seed=1):
     return label + ", MD list (snap refused)", p
 
 
-def packings(quick, cache=CACHE):
-    """(name, N, packing) of the benchmark set (fixed: the issue's rules are tuned on it)."""
+def packings(quick, cache=CACHE, heavy=False):
+    """(name, N, packing) of the benchmark set (fixed: the issue's rules are tuned on it), and
+    with ``heavy`` the packings of HEAVY_MD_SET."""
     out = [("fig5", 1, scenes.fig5(2.0)), ("ellipse_among_four", 1, scenes.ellipse_among_four(2.0)),
            ("sphere_among_four", 1, scenes.sphere_among_four()),
            ("ellipsoid_among_six", 1, scenes.ellipsoid_among_six()),
            ("rectangular_lattice 6x6", 36, scenes.rectangular_lattice(6, 6, alpha=2.0))]
     if not quick:
-        for shape, n, pressure, seed in MD_SET:
+        for shape, n, pressure, seed in MD_SET + (HEAVY_MD_SET if heavy else ()):
             label, p = md_packing(shape, n, pressure, cache, seed)
             out.append((label, n, p))
     return out
@@ -169,10 +181,30 @@ def second_order_packings(quick):
                for nx in SO_PERIODIC])
 
 
+def md_list_system(p):
+    """The RigidSystem of the backbone of an MD contact list, without certifying: rattlers
+    removed recursively and lengths in the particle size, as certify does before its stages."""
+    from jamcert.geometry.contacts import contact_network, remove_rattlers
+    from jamcert.pipeline.stages import make_backbone
+    from jamcert.rigidity.assembly import assemble
+
+    unit = p.length_unit()
+    q = p if unit == 1.0 else p.rescaled(1.0 / unit)
+    net = contact_network(q, n_near=None)
+    rattlers, keep = remove_rattlers(q.n, q.dim, net.i, net.j, q.frozen)
+    bb = make_backbone(q, net, rattlers, keep)
+    return assemble(bb.packing, bb.contacts, bb.dof)
+
+
 def systems(plist):
-    """(name, N, packing, certificate, system, CPU s) per packing (the backbone's A, blocks)."""
+    """(name, N, packing, certificate, system, CPU s) per packing (the backbone's A, blocks);
+    the certificate is None for the uncertified MD lists (NOT_SNAPPED: `md_list_system`)."""
     rows = []
     for name, n, p in plist:
+        if name.endswith(NOT_SNAPPED):
+            system, t = _quiet(md_list_system, p)
+            rows.append((name, n, p, None, system, t))
+            continue
         c, t = _quiet(certify, p)
         rows.append((name, n, p, c, c.details["system"], t))
     return rows
@@ -224,8 +256,8 @@ def lobpcg_stresses(A, k=10, maxiter=500):
     return v[:, zero], iters
 
 
-def stress_rows(name, n, A, solvers):
-    """Stage 1 on one rigidity matrix A (N_f × M)."""
+def stress_rows(name, n, A, solvers, echo=False):
+    """Stage 1 on one rigidity matrix A (N_f × M); ``echo`` prints each row when it is done."""
     A = sp.csc_matrix(A)
     nf, m = A.shape
     dense = nf * m <= 4e6
@@ -243,6 +275,8 @@ def stress_rows(name, n, A, solvers):
             if ref is not None:
                 row["support_diff"] = len(support(f) ^ ref)
         rows.append(row)
+        if echo:
+            show([row])
         return row
 
     def basis_lp(S):
@@ -860,9 +894,10 @@ def stress_margins(d, V, f):
     return hv, hk
 
 
-def second_order_rows(name, n, p, c, system):
+def second_order_rows(name, n, p, c, system, echo=False):
     """Stage 4 on one packing with floppy modes: H_V, H_k eigen-methods, LDLᵀ inertia, and with
-    several self-stresses the pre-stress SDP against the cutting plane and the bundle."""
+    several self-stresses the pre-stress SDP against the cutting plane and the bundle
+    (``echo``: each row printed when it is done)."""
     from jamcert.opt import sdp
     from jamcert.opt.bundle import maximise_min_eig
 
@@ -883,6 +918,8 @@ def second_order_rows(name, n, p, c, system):
             if row.get("ref") is not None:
                 row["agrees"] = row["verdict"] == (sign_class(row["ref"], tol) or "undecided")
         rows.append(row)
+        if echo:
+            show([row])
         return row
 
     ns = d["ns"]
@@ -1016,6 +1053,17 @@ def plot(srows, prows, grows, pairs, orows=(), img=IMG):
     return out
 
 
+def show(rows):
+    """Print each row as it is finished (method, CPU s, the decisive columns), return them."""
+    keys = ("status", "n_ss", "rel_res", "proved", "ratio", "margin", "rel_err", "n_neg")
+    for r in rows:
+        rest = ", ".join(f"{k} {r[k]:.3g}" if isinstance(r[k], float) else f"{k} {r[k]}"
+                         for k in keys if r.get(k) is not None)
+        t = r.get("t")
+        print(f"  {r['method']}: " + ("" if t is None else f"{t:.3g} s, ") + rest, flush=True)
+    return rows
+
+
 def main(argv=None):
     import cvxpy
 
@@ -1023,13 +1071,16 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true", help="scenes only, fewer geometry pairs")
     ap.add_argument("--cache", default=CACHE)
     ap.add_argument("--no-plot", action="store_true")
+    ap.add_argument("--heavy", action="store_true",
+                    help="add HEAVY_MD_SET (1000 MD ellipsoids, stage 1 on the MD list; ~+5 CPU min: "
+                         "HiGHS direct's dual ray took 187 s, cvxpy-HiGHS 81 s)")
     args = ap.parse_args(argv)
     t0 = time.process_time()
     installed = set(cvxpy.installed_solvers())
     solvers = [s for s in ("clarabel", "highs", "osqp", "scs") if s.upper() in installed]
     print(f"cvxpy {cvxpy.__version__}; LP (13) backends: {solvers}\n")
     srows, prows, orows = [], [], []
-    sysrows = systems(packings(args.quick, args.cache))
+    sysrows = systems(packings(args.quick, args.cache, args.heavy))
     sorows = systems(second_order_packings(args.quick))
     # warm-up (numba compilation, cvxpy's first canonicalisation) on the first scene, discarded
     name, n, p, c, system, _ = sysrows[0]
@@ -1037,17 +1088,18 @@ def main(argv=None):
     proof_rows(name, n, p, c, system)
     second_order_rows(name, n, p, c, system)
     for name, n, p, c, system, tc in sysrows:
-        print(f"{name}: N = {n}, A {system.A.shape}, {c.verdict} (order {c.order}), certify {tc:.2f} s",
-              flush=True)
-        srows += stress_rows(name, n, system.A, solvers)
-        if c.verdict == "jammed" and c.self_stress is not None:
-            prows += proof_rows(name, n, p, c, system)
+        said = "stage 1 only, not certified" if c is None else f"{c.verdict} (order {c.order}), certify"
+        print(f"{name}: N = {n}, A {system.A.shape}, {said} {tc:.2f} s", flush=True)
+        srows += stress_rows(name, n, system.A, solvers, echo=True)
+        if c is not None and c.verdict == "jammed" and c.self_stress is not None:
+            prows += show(proof_rows(name, n, p, c, system))
     # the benchmark set's jammed packings, and every added lattice with a strict self-stress
     # (the periodic ones are not jammed: their margins must come out negative)
-    for name, n, p, c, system, _ in [r for r in sysrows if r[3].verdict == "jammed"] + sorows:
+    jammed = [r for r in sysrows if r[3] is not None and r[3].verdict == "jammed"]
+    for name, n, p, c, system, _ in jammed + sorows:
         if c.self_stress is not None:
             print(f"stage 4, {name}: N_f = {system.A.shape[0]}", flush=True)
-            orows += second_order_rows(name, n, p, c, system)
+            orows += second_order_rows(name, n, p, c, system, echo=True)
     fmt = {"t": ".3g", "rel_res": ".1e", "min/max f": ".3g", "value": ".4g", "ratio": ".3g", "k": ".2g",
            "t_pair": ".2e", "max_err": ".1e", "margin": ".7g", "ref": ".7g", "rel_err": ".1e",
            "eig_res": ".1e", "floppy_res": ".1e", "other": ".7g"}
