@@ -710,8 +710,10 @@ def geometry_rows(count, n_hess, seed=0, with_flint=None):
                 rows.append({**base, "count": len(fl), "method": f"{what} (float) against arb",
                              "max_err": max(e[key] for e in fl), "of": "as the mpmath row, every pair"})
             rows.append({**base, "count": len(fl), "method": "mpmath reference against arb",
-                         "max_err": max(e["mp_vs_fl"] for e in fl),
-                         "of": "λ*, ζ at 50 digits; ∇ζ, ∇²ζ as doubles"})
+                         "max_err": max(e["mp_vs_fl"] for e in fl), "of": "λ*, ζ at 50 digits"})
+            rows.append({**base, "count": len(fl), "method": "mpmath reference against arb",
+                         "max_err": max(e["mp_vs_fl_derivs"] for e in fl),
+                         "of": "∇ζ, ∇²ζ as doubles, relative to the largest entry"})
     return rows, pair_rows
 
 
@@ -735,16 +737,16 @@ def flint_errors(r, PA, PB, lam_f, lam_newton, z, g, hs, lam_mp, z_mp, g_mp, h_m
     gmax = max(abs(float(q.mid())) for q in grad)
     hmax = max(abs(float(q.mid())) for row in hess for q in row)
     zf = float(zeta.mid())
-    mp_vs = [abs(float(lam_mp - hi(lam))), abs(float(z_mp - hi(zeta))) / (1 + zf),
-             float(ball_error(g_mp, grad)[0].max() / gmax)]
+    mp_vs = [abs(float(lam_mp - hi(lam))), abs(float(z_mp - hi(zeta))) / (1 + zf)]
+    mp_derivs = [float(ball_error(g_mp, grad)[0].max() / gmax)]
     if h_mp is not None:
-        mp_vs.append(float(ball_error(h_mp, hess)[0].max() / hmax))
+        mp_derivs.append(float(ball_error(h_mp, hess)[0].max() / hmax))
     out.update({"fl_err_lam": ball_error([lam_newton], [lam])[0][0],
                 "fl_err_zeta": ball_error([z], [zeta])[0][0] / (1 + zf),
                 "fl_err_grad": float(eg.max() / gmax), "fl_err_hess": float(eh.max() / hmax),
                 "flint_rad": float(max(float(lam.rad()), float(zeta.rad()) / (1 + zf), rg.max() / gmax,
                                        rh.max() / hmax)),
-                "mp_vs_fl": max(mp_vs)})
+                "mp_vs_fl": max(mp_vs), "mp_vs_fl_derivs": max(mp_derivs)})
     return out
 
 

@@ -130,7 +130,9 @@ def test_float_results_and_the_mpmath_reference_lie_within_the_stated_bounds_of_
     rows, pairs = sva.geometry_rows(4, 1, seed=5, with_flint=True)
     for e in pairs:
         assert e["flint_rad"] < 1e-45, e  # every pair enclosed, tightly
-        assert e["mp_vs_fl"] < 1e-40, e  # mpmath's 50 digits agree with the balls
+        assert e["mp_vs_fl"] < 1e-40, e  # mpmath's 50-digit λ*, ζ agree with the balls
+        # its derivatives as doubles: rounding, and its second differences' 1e-50/h² ~ 1e-20
+        assert e["mp_vs_fl_derivs"] < 1e-15, e
         assert e["fl_err_lam"] < LAMBDA_AGREE and e["fl_err_zeta"] < ZETA_REL, e
         assert e["fl_err_grad"] < GRAD_REL and e["fl_err_hess"] < HESS_REL, e
     # the arb ∇²ζ of the one pair mpmath also did agrees with mpmath's error measure
