@@ -238,17 +238,28 @@ def lp13_direct_highs(A):
     return (None if r.x is None else r.x[:m]), status
 
 
-def lobpcg_stresses(A, k=10, maxiter=500):
-    """Self-stresses from LOBPCG on AᵀA/σ_max² (no preconditioner), with the zero rule of
-    `sparse_self_stresses` (σ/σ_max below its floor).  Returns (S, iterations run)."""
+#: the shift of the LDLᵀ preconditioner of AᵀA/σ_max² (that of `sparse_self_stresses`'
+#: shift-invert) and the residual at which the preconditioned LOBPCG stops (in a trial run
+#: on the MD set ‖AS‖/‖A‖ reached 1e-8 … 2e-8 at tol 1e-8, 4e-12 at 1e-10, 7e-14 at 1e-12)
+STRESS_PRECOND_SHIFT = 1e-6
+STRESS_LOBPCG_TOL = 1e-12
+
+
+def lobpcg_stresses(A, k=10, maxiter=500, precond=False):
+    """Self-stresses from LOBPCG on AᵀA/σ_max², with the zero rule of `sparse_self_stresses`
+    (σ/σ_max below its floor): no preconditioner (tol 1e-14), or with ``precond`` the qdldl
+    LDLᵀ of AᵀA/σ_max² + STRESS_PRECOND_SHIFT·I (positive definite; its time is included).
+    Returns (S, iterations run)."""
     from scipy.sparse.linalg import lobpcg
 
     AtA = (A.T @ A).tocsr()
     m = AtA.shape[0]
-    M = AtA / sigma_max_estimate(AtA) ** 2
+    M = (AtA / sigma_max_estimate(AtA) ** 2).tocsc()
     k = max(1, min(k, m // 5))  # scipy's lobpcg wants m ≥ 5k
     X = np.random.default_rng(0).standard_normal((m, k))
-    out = lobpcg(M, X, largest=False, tol=1e-14, maxiter=maxiter, retLambdaHistory=True)
+    T = ldl_inverse_operator(M, -STRESS_PRECOND_SHIFT) if precond else None
+    out = lobpcg(M, X, M=T, largest=False, tol=STRESS_LOBPCG_TOL if precond else 1e-14, maxiter=maxiter,
+                 retLambdaHistory=True)
     w, v = out[0], out[1]
     # on tiny matrices scipy solves densely and returns no history (0 iterations)
     iters = len(out[2]) if len(out) > 2 else 0
@@ -298,11 +309,12 @@ def stress_rows(name, n, A, solvers, echo=False):
         add("shift-invert AᵀA", t1, basis=spec.S, n_ss=spec.S.shape[1])
         f, t2 = _quiet(basis_lp, spec.S)
         add("shift-invert AᵀA + LP13(S)", t1 + t2, f=f, n_ss=spec.S.shape[1])
-    res, t1 = _quiet(lobpcg_stresses, A)
-    if isinstance(res, Exception):
-        add("LOBPCG AᵀA", t1, status=type(res).__name__)
-    else:
-        add("LOBPCG AᵀA", t1, basis=res[0], n_ss=res[0].shape[1], status=f"{res[1]} iterations")
+    for precond, label in ((False, "LOBPCG AᵀA"), (True, "LOBPCG AᵀA (LDLᵀ of AᵀA + 10⁻⁶I)")):
+        res, t1 = _quiet(lobpcg_stresses, A, precond=precond)
+        if isinstance(res, Exception):
+            add(label, t1, status=type(res).__name__)
+        else:
+            add(label, t1, basis=res[0], n_ss=res[0].shape[1], status=f"{res[1]} iterations")
     if m > nf:  # AAᵀ: floppy modes, the stresses by rank-nullity (certify's route when M > N_f)
         spec, t1 = _quiet(sparse_self_stresses, A.T.tocsc())
         if not isinstance(spec, Exception):
