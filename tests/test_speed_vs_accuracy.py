@@ -54,6 +54,22 @@ def test_every_self_stress_route_meets_the_stated_residual(fig5_system):
             assert r["n_ss"] == c.n_stresses
 
 
+def test_preconditioned_lobpcg_finds_the_eight_lattice_stresses():
+    """With the LDLᵀ preconditioner LOBPCG finds all 8 self-stresses of the 6 × 6 lattice to
+    ‖AS‖/‖A‖ < 1e-12 (the doc: ≤ 7e-14 on the MD set), in far fewer iterations than without."""
+    p = scenes.rectangular_lattice(6, 6, alpha=2.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        A = certify(p).details["system"].A
+        S, its = sva.lobpcg_stresses(A, precond=True)
+        _, its_plain = sva.lobpcg_stresses(A)
+    assert S.shape[1] == 8
+    A = A.toarray()
+    assert np.linalg.norm(A @ S, 2) / np.linalg.norm(A, 2) < 1e-12
+    assert np.linalg.matrix_rank(S, tol=1e-8) == 8  # eight independent stresses, not one repeated
+    assert its < its_plain
+
+
 def test_the_residual_column_sees_a_wrong_stress(fig5_system):
     """rel_residual is not blind: a perturbed f scores far above the bound."""
     _, c, system = fig5_system
