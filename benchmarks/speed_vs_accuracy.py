@@ -90,6 +90,13 @@ SUPPORT_RTOL = 1e-6  # f_c > SUPPORT_RTOL·max f counts as carrying force
 MD_SET = (("disks", 100, 1e6, 1), ("ellipses", 100, 1e6, 1), ("spheres", 100, 1e6, 1),
           ("ellipsoids", 100, 1e4, 1), ("disks", 1000, 1e6, 1), ("ellipses", 1000, 1e4, 1),
           ("spheres", 1000, 1e6, 3))  # (shape, N, p, seed): seed 3 is bench_snap's cached spheres
+#: --heavy adds these (stage 1 only): 1000 MD ellipsoids (p = 1e4, bench_snap's cached packing)
+HEAVY_MD_SET = (("ellipsoids", 1000, 1e4, 1),)
+#: packings whose snap is not tried and that are not certified: the snap of the 1000 MD
+#: ellipsoids had not finished after 8 CPU min and certify's LP (14) on their MD list after
+#: 3 CPU min (trial runs, stopped); stage 1 runs on the backbone of the MD list (`md_list_system`)
+NO_SNAP = {("ellipsoids", 1000)}
+NOT_SNAPPED = ", MD list, not snapped"
 #: above this many contacts OSQP is not run on LP (13) in the A form (measured here: 12 s at
 #: M = 281 and 68 s at M = 551, for answers that failed the re-check, "inaccurate")
 OSQP_MAX_M = 300
@@ -116,6 +123,10 @@ def md_packing(shape, n, pressure, cache=CACHE, seed=1):
 
     stem = os.path.join(cache, f"{shape}-n{n}-p{pressure:g}-s{seed}")
     label = f"MD {shape} p={pressure:g}"
+    if (shape, n) in NO_SNAP:
+        from bench_snap import our_packing
+
+        return label + NOT_SNAPPED, our_packing(cache, shape, n, pressure, seed)[0]
     if os.path.exists(stem + ".snapped.json"):
         return label + ", snapped", read_packing(stem + ".snapped.json").packing
     os.makedirs(cache, exist_ok=True)
@@ -133,14 +144,15 @@ def md_packing(shape, n, pressure, cache=CACHE, seed=1):
     return label + ", MD list (snap refused)", p
 
 
-def packings(quick, cache=CACHE):
-    """(name, N, packing) of the benchmark set (fixed: the issue's rules are tuned on it)."""
+def packings(quick, cache=CACHE, heavy=False):
+    """(name, N, packing) of the benchmark set (fixed: the issue's rules are tuned on it), and
+    with ``heavy`` the packings of HEAVY_MD_SET."""
     out = [("fig5", 1, scenes.fig5(2.0)), ("ellipse_among_four", 1, scenes.ellipse_among_four(2.0)),
            ("sphere_among_four", 1, scenes.sphere_among_four()),
            ("ellipsoid_among_six", 1, scenes.ellipsoid_among_six()),
            ("rectangular_lattice 6x6", 36, scenes.rectangular_lattice(6, 6, alpha=2.0))]
     if not quick:
-        for shape, n, pressure, seed in MD_SET:
+        for shape, n, pressure, seed in MD_SET + (HEAVY_MD_SET if heavy else ()):
             label, p = md_packing(shape, n, pressure, cache, seed)
             out.append((label, n, p))
     return out
@@ -151,18 +163,48 @@ def packings(quick, cache=CACHE):
 SO_LATTICES = (10, 20, 30)
 
 
+#: the periodic lattices stage 4 adds (`scenes.periodic_rectangular_lattice`, α = 1.5): nothing
+#: frozen, nx + ny self-stresses, nx·ny + nx + ny − 2 floppy modes (46, 118, 438), not jammed
+#: (t* < 0: the row slides open the flat contacts at second order)
+SO_PERIODIC = (6, 10, 20)
+
+
 def second_order_packings(quick):
-    """(name, N, packing) that stage 4 adds to the set: rectangular lattices (not in --quick)."""
+    """(name, N, packing) that stage 4 adds to the set: frozen-ring and periodic rectangular
+    lattices (not in --quick)."""
     if quick:
         return []
-    return [(f"rectangular_lattice {nx}x{nx}", (nx - 2) ** 2, scenes.rectangular_lattice(nx, nx, alpha=2.0))
-            for nx in SO_LATTICES]
+    return ([(f"rectangular_lattice {nx}x{nx}", (nx - 2) ** 2, scenes.rectangular_lattice(nx, nx, alpha=2.0))
+             for nx in SO_LATTICES]
+            + [(f"periodic_rectangular_lattice {nx}x{nx}", nx * nx,
+                scenes.periodic_rectangular_lattice(nx, nx))
+               for nx in SO_PERIODIC])
+
+
+def md_list_system(p):
+    """The RigidSystem of the backbone of an MD contact list, without certifying: rattlers
+    removed recursively and lengths in the particle size, as certify does before its stages."""
+    from jamcert.geometry.contacts import contact_network, remove_rattlers
+    from jamcert.pipeline.stages import make_backbone
+    from jamcert.rigidity.assembly import assemble
+
+    unit = p.length_unit()
+    q = p if unit == 1.0 else p.rescaled(1.0 / unit)
+    net = contact_network(q, n_near=None)
+    rattlers, keep = remove_rattlers(q.n, q.dim, net.i, net.j, q.frozen)
+    bb = make_backbone(q, net, rattlers, keep)
+    return assemble(bb.packing, bb.contacts, bb.dof)
 
 
 def systems(plist):
-    """(name, N, packing, certificate, system, CPU s) per packing (the backbone's A, blocks)."""
+    """(name, N, packing, certificate, system, CPU s) per packing (the backbone's A, blocks);
+    the certificate is None for the uncertified MD lists (NOT_SNAPPED: `md_list_system`)."""
     rows = []
     for name, n, p in plist:
+        if name.endswith(NOT_SNAPPED):
+            system, t = _quiet(md_list_system, p)
+            rows.append((name, n, p, None, system, t))
+            continue
         c, t = _quiet(certify, p)
         rows.append((name, n, p, c, c.details["system"], t))
     return rows
@@ -196,17 +238,28 @@ def lp13_direct_highs(A):
     return (None if r.x is None else r.x[:m]), status
 
 
-def lobpcg_stresses(A, k=10, maxiter=500):
-    """Self-stresses from LOBPCG on AᵀA/σ_max² (no preconditioner), with the zero rule of
-    `sparse_self_stresses` (σ/σ_max below its floor).  Returns (S, iterations run)."""
+#: the shift of the LDLᵀ preconditioner of AᵀA/σ_max² (that of `sparse_self_stresses`'
+#: shift-invert) and the residual at which the preconditioned LOBPCG stops (in a trial run
+#: on the MD set ‖AS‖/‖A‖ reached 1e-8 … 2e-8 at tol 1e-8, 4e-12 at 1e-10, 7e-14 at 1e-12)
+STRESS_PRECOND_SHIFT = 1e-6
+STRESS_LOBPCG_TOL = 1e-12
+
+
+def lobpcg_stresses(A, k=10, maxiter=500, precond=False):
+    """Self-stresses from LOBPCG on AᵀA/σ_max², with the zero rule of `sparse_self_stresses`
+    (σ/σ_max below its floor): no preconditioner (tol 1e-14), or with ``precond`` the qdldl
+    LDLᵀ of AᵀA/σ_max² + STRESS_PRECOND_SHIFT·I (positive definite; its time is included).
+    Returns (S, iterations run)."""
     from scipy.sparse.linalg import lobpcg
 
     AtA = (A.T @ A).tocsr()
     m = AtA.shape[0]
-    M = AtA / sigma_max_estimate(AtA) ** 2
+    M = (AtA / sigma_max_estimate(AtA) ** 2).tocsc()
     k = max(1, min(k, m // 5))  # scipy's lobpcg wants m ≥ 5k
     X = np.random.default_rng(0).standard_normal((m, k))
-    out = lobpcg(M, X, largest=False, tol=1e-14, maxiter=maxiter, retLambdaHistory=True)
+    T = ldl_inverse_operator(M, -STRESS_PRECOND_SHIFT) if precond else None
+    out = lobpcg(M, X, M=T, largest=False, tol=STRESS_LOBPCG_TOL if precond else 1e-14, maxiter=maxiter,
+                 retLambdaHistory=True)
     w, v = out[0], out[1]
     # on tiny matrices scipy solves densely and returns no history (0 iterations)
     iters = len(out[2]) if len(out) > 2 else 0
@@ -214,8 +267,8 @@ def lobpcg_stresses(A, k=10, maxiter=500):
     return v[:, zero], iters
 
 
-def stress_rows(name, n, A, solvers):
-    """Stage 1 on one rigidity matrix A (N_f × M)."""
+def stress_rows(name, n, A, solvers, echo=False):
+    """Stage 1 on one rigidity matrix A (N_f × M); ``echo`` prints each row when it is done."""
     A = sp.csc_matrix(A)
     nf, m = A.shape
     dense = nf * m <= 4e6
@@ -233,6 +286,8 @@ def stress_rows(name, n, A, solvers):
             if ref is not None:
                 row["support_diff"] = len(support(f) ^ ref)
         rows.append(row)
+        if echo:
+            show([row])
         return row
 
     def basis_lp(S):
@@ -254,11 +309,12 @@ def stress_rows(name, n, A, solvers):
         add("shift-invert AᵀA", t1, basis=spec.S, n_ss=spec.S.shape[1])
         f, t2 = _quiet(basis_lp, spec.S)
         add("shift-invert AᵀA + LP13(S)", t1 + t2, f=f, n_ss=spec.S.shape[1])
-    res, t1 = _quiet(lobpcg_stresses, A)
-    if isinstance(res, Exception):
-        add("LOBPCG AᵀA", t1, status=type(res).__name__)
-    else:
-        add("LOBPCG AᵀA", t1, basis=res[0], n_ss=res[0].shape[1], status=f"{res[1]} iterations")
+    for precond, label in ((False, "LOBPCG AᵀA"), (True, "LOBPCG AᵀA (LDLᵀ of AᵀA + 10⁻⁶I)")):
+        res, t1 = _quiet(lobpcg_stresses, A, precond=precond)
+        if isinstance(res, Exception):
+            add(label, t1, status=type(res).__name__)
+        else:
+            add(label, t1, basis=res[0], n_ss=res[0].shape[1], status=f"{res[1]} iterations")
     if m > nf:  # AAᵀ: floppy modes, the stresses by rank-nullity (certify's route when M > N_f)
         spec, t1 = _quiet(sparse_self_stresses, A.T.tocsc())
         if not isinstance(spec, Exception):
@@ -464,8 +520,142 @@ def mp_reference(r, PA, PB, derivs, dps=50):
     return lam, zeta, np.array([float(g) for g in grad]), hess
 
 
-def geometry_rows(count, n_hess, seed=0):
-    """Stage 3: Newton against bisection, and float ζ and derivatives against mpmath."""
+#: working precision of the arb reference (bits; ~60 digits)
+FLINT_PREC = 200
+
+
+def have_flint():
+    """python-flint is an optional extra of this benchmark only (``pip install python-flint``)."""
+    try:
+        import flint  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def _skew(dim, phi):
+    """[φ]× (3D) or φ·[[0, −1], [1, 0]] (2D): the generator combination of the exponential chart."""
+    if dim == 2:
+        return [[0.0, -phi[0]], [phi[0], 0.0]]
+    return [[0.0, -phi[2], phi[1]], [phi[2], 0.0, -phi[0]], [-phi[1], phi[0], 0.0]]
+
+
+def _ser_solve(Y, b):
+    """Y⁻¹ b for a 2 × 2 or 3 × 3 matrix of arb series, by the adjugate (no pivoting needed:
+    Y is positive definite, its determinant a ball away from 0)."""
+    if len(b) == 2:
+        det = Y[0][0] * Y[1][1] - Y[0][1] * Y[1][0]
+        adj = [[Y[1][1], -Y[0][1]], [-Y[1][0], Y[0][0]]]
+    else:
+        def c(i, j):
+            r = [q for q in range(3) if q != i]
+            s = [q for q in range(3) if q != j]
+            return Y[r[0]][s[0]] * Y[r[1]][s[1]] - Y[r[0]][s[1]] * Y[r[1]][s[0]]
+        adj = [[c(j, i) * (1 if (i + j) % 2 == 0 else -1) for j in range(3)] for i in range(3)]
+        det = Y[0][0] * adj[0][0] + Y[0][1] * adj[1][0] + Y[0][2] * adj[2][0]
+    inv_det = 1 / det
+    return [sum((adj[i][j] * b[j] for j in range(len(b))), 0 * det) * inv_det for i in range(len(b))]
+
+
+def _ser_product(X, Y):
+    """X Y of square matrices (lists of rows) of arb series or floats."""
+    n = len(X)
+    return [[sum(X[i][q] * Y[q][j] for q in range(1, n)) + X[i][0] * Y[0][j] for j in range(n)]
+            for i in range(n)]
+
+
+def _flint_F(lam, r, PA, PB, v, a):
+    """The arb series in t of F(λ + a t, x₀ + t v) to order t² (Eq. 25-27), x = [δr_A, φ_A, δr_B,
+    φ_B] as in `pw_derivatives`; rotations R = exp(t[v_φ]×) = I + tK + t²K²/2 + O(t³), P → R P Rᵀ."""
+    import flint
+
+    d = r.size
+    nl = d + (1 if d == 2 else 3)
+
+    def ser(c0, c1=0.0, c2=0.0):
+        return flint.arb_series([c0, c1, c2], prec=3)
+
+    def rotated(P, phi):
+        K = np.array(_skew(d, phi))
+        K2 = K @ K
+        R = [[ser(float(i == j), K[i, j], 0.5 * K2[i, j]) for j in range(d)] for i in range(d)]
+        Pf = [[float(x) for x in row] for row in P]
+        return _ser_product(_ser_product(R, Pf), [list(col) for col in zip(*R, strict=True)])
+
+    lt = flint.arb_series([lam, flint.arb(a)], prec=3)
+    pa, pb = rotated(PA, v[d:nl]), rotated(PB, v[nl + d:])
+    rr = [ser(float(r[i]), float(v[nl + i] - v[i])) for i in range(d)]
+    Y = [[lt * pb[i][j] + (1 - lt) * pa[i][j] for j in range(d)] for i in range(d)]
+    n = _ser_solve(Y, rr)
+    return lt * (1 - lt) * sum((rr[i] * n[i] for i in range(d)), ser(0.0))
+
+
+def _coef(series, k):
+    """The t^k coefficient of an arb series (arb drops trailing exact zeros)."""
+    import flint
+
+    c = series.coeffs()
+    return c[k] if k < len(c) else flint.arb(0)
+
+
+def flint_reference(r, PA, PB, derivs, lam0, prec=FLINT_PREC):
+    """Rigorous enclosures (arb balls) of λ*, ζ, ∇ζ and, with ``derivs``, ∇²ζ at the float data.
+
+    λ* is refined by Newton on F′ from ``lam0`` and then *enclosed*: F′ > 0 at the lower end of
+    the ball and F′ < 0 at its upper end, both certain in arb, and F concave on [0, 1], so the
+    one root of F′ lies inside.  ζ = F(λ*) − 1 and, by the envelope theorem, ∇ζ = F_x(λ*) and
+    ∇²ζ = F_xx − F_xλ F_λx / F_λλ are evaluated on that ball, their derivatives exact Taylor
+    coefficients of `_flint_F` (no finite differences).  Returns (λ, ζ, [∂ζ], [[∂²ζ]] or None)
+    as arb balls, or None when the enclosure of λ* fails.
+    """
+    import flint
+
+    flint.ctx.prec = prec
+    nv = 2 * (r.size + (1 if r.size == 2 else 3))
+    zero = np.zeros(nv)
+    lam = flint.arb(float(lam0))
+    for _ in range(8):  # Newton on F′ at the midpoint: quadratic from a float start
+        c = _flint_F(lam, r, PA, PB, zero, 1.0)
+        lam = flint.arb((lam - _coef(c, 1) / (2 * _coef(c, 2))).mid())
+    delta = flint.arb(2.0) ** (20 - prec)
+    lo, hi = lam - delta, lam + delta
+    if not (_coef(_flint_F(lo.mid(), r, PA, PB, zero, 1.0), 1) > 0
+            and _coef(_flint_F(hi.mid(), r, PA, PB, zero, 1.0), 1) < 0):
+        return None
+    lam = lo.union(hi)
+    zeta = _coef(_flint_F(lam, r, PA, PB, zero, 0.0), 0) - 1
+    eye = np.eye(nv)
+    grad = [_coef(_flint_F(lam, r, PA, PB, eye[i], 0.0), 1) for i in range(nv)]
+    if not derivs:
+        return lam, zeta, grad, None
+
+    def d2(v, a):  # D²F[(v, a), (v, a)] = 2 · (coefficient of t²)
+        return 2 * _coef(_flint_F(lam, r, PA, PB, v, a), 2)
+
+    Fll = d2(zero, 1.0)
+    dxx = [d2(eye[i], 0.0) for i in range(nv)]
+    Fxl = [(d2(eye[i], 1.0) - dxx[i] - Fll) / 2 for i in range(nv)]
+    hess = [[None] * nv for _ in range(nv)]
+    for i in range(nv):
+        for j in range(i, nv):
+            fxx = dxx[i] if i == j else (d2(eye[i] + eye[j], 0.0) - dxx[i] - dxx[j]) / 2
+            hess[i][j] = hess[j][i] = fxx - Fxl[i] * Fxl[j] / Fll
+    return lam, zeta, grad, hess
+
+
+def ball_error(x, balls):
+    """(max |x − mid|, max radius) of float values against arb balls, elementwise."""
+    x = np.asarray(x, float).ravel()
+    b = [q for row in balls for q in (row if isinstance(row, list) else [row])]
+    mids = np.array([float(q.mid()) for q in b])
+    rads = np.array([float(q.rad()) for q in b])
+    return np.abs(x - mids), rads
+
+
+def geometry_rows(count, n_hess, seed=0, with_flint=None):
+    """Stage 3: Newton against bisection, and float ζ and derivatives against mpmath (and,
+    when python-flint is installed, against rigorous arb enclosures: `flint_reference`)."""
+    with_flint = have_flint() if with_flint is None else with_flint
     rng = np.random.default_rng(seed)
     rows, pair_rows = [], []
     for dim in (2, 3):
@@ -485,14 +675,18 @@ def geometry_rows(count, n_hess, seed=0):
             lb = all_bisect(r, PA, PB)
         tb = (time.process_time() - t) / (reps * count)
         for q, (rq, pa, pb, aspect, _) in enumerate(pairs):
+            t = time.process_time()
             lam_mp, z_mp, g_mp, h_mp = mp_reference(rq, pa, pb, q < n_hess)
-            z, _, g, hs, _ = pw_derivatives(np.zeros(dim), pa, rq, pb, -1.0)
-            e = {"dim": dim, "aspect": aspect, "zeta": float(z_mp),
+            t_mp = time.process_time() - t
+            z, lf, g, hs, _ = pw_derivatives(np.zeros(dim), pa, rq, pb, -1.0)
+            e = {"dim": dim, "aspect": aspect, "zeta": float(z_mp), "t_mp": t_mp, "mp_hess": h_mp is not None,
                  "err_lam_newton": abs(float(ln[q] - lam_mp)), "err_lam_bisect": abs(float(lb[q] - lam_mp)),
                  "err_zeta": abs(float(z - z_mp)) / (1.0 + float(z_mp)),
                  "err_grad": float(np.abs(g - g_mp).max() / np.abs(g_mp).max())}
             if h_mp is not None:
                 e["err_hess"] = float(np.abs(hs - h_mp).max() / np.abs(h_mp).max())
+            if with_flint:
+                e.update(flint_errors(rq, pa, pb, lf, ln[q], z, g, hs, lam_mp, z_mp, g_mp, h_mp))
             pair_rows.append(e)
         mine = [e for e in pair_rows if e["dim"] == dim]
         shape = "ellipses" if dim == 2 else "ellipsoids"
@@ -510,7 +704,62 @@ def geometry_rows(count, n_hess, seed=0):
                      "max_err": max(hh) if hh else None, "of": "∇²ζ, relative to max-entry of ∇²ζ"})
         rows.append({**base, "method": "λ* Newton vs bisection",
                      "max_err": float(np.abs(ln - lb).max()), "of": "λ_N − λ_B (abs)"})
+        mp_h = [e["t_mp"] for e in mine if e["mp_hess"]]
+        mp_g = [e["t_mp"] for e in mine if not e["mp_hess"]]
+        rows.append({**base, "count": len(mp_h), "method": "reference: mpmath 50 digits, with ∇²ζ",
+                     "t_pair": float(np.mean(mp_h)) if mp_h else None, "of": "time of the reference"})
+        rows.append({**base, "count": len(mp_g), "method": "reference: mpmath 50 digits, no ∇²ζ",
+                     "t_pair": float(np.mean(mp_g)) if mp_g else None, "of": "time of the reference"})
+        if with_flint:
+            fl = [e for e in mine if "t_flint" in e]
+            rows.append({**base, "count": len(fl),
+                         "method": f"reference: arb balls ({FLINT_PREC} bits), with ∇²ζ",
+                         "t_pair": float(np.mean([e["t_flint"] for e in fl])),
+                         "max_err": max(e["flint_rad"] for e in fl),
+                         "of": f"largest radius, relative; {count - len(fl)} not enclosed"})
+            for key, what in (("fl_err_lam", "λ* Newton"), ("fl_err_zeta", "ζ"), ("fl_err_grad", "∇ζ"),
+                              ("fl_err_hess", "∇²ζ")):
+                rows.append({**base, "count": len(fl), "method": f"{what} (float) against arb",
+                             "max_err": max(e[key] for e in fl), "of": "as the mpmath row, every pair"})
+            rows.append({**base, "count": len(fl), "method": "mpmath reference against arb",
+                         "max_err": max(e["mp_vs_fl"] for e in fl), "of": "λ*, ζ at 50 digits"})
+            rows.append({**base, "count": len(fl), "method": "mpmath reference against arb",
+                         "max_err": max(e["mp_vs_fl_derivs"] for e in fl),
+                         "of": "∇ζ, ∇²ζ as doubles, relative to the largest entry"})
     return rows, pair_rows
+
+
+def flint_errors(r, PA, PB, lam_f, lam_newton, z, g, hs, lam_mp, z_mp, g_mp, h_mp):
+    """The float results of one pair against the arb enclosures of `flint_reference` (with
+    ∇²ζ on every pair), and the mpmath reference's own distance from them."""
+    import mpmath as mp
+
+    t = time.process_time()
+    ref = flint_reference(r, PA, PB, True, lam_f)
+    out = {"t_flint": time.process_time() - t}
+    if ref is None:
+        return out
+    lam, zeta, grad, hess = ref
+
+    def hi(ball):  # the midpoint at the mpmath working precision
+        return mp.mpf(ball.mid().str(60, radius=False))
+
+    eg, rg = ball_error(g, grad)
+    eh, rh = ball_error(hs, hess)
+    gmax = max(abs(float(q.mid())) for q in grad)
+    hmax = max(abs(float(q.mid())) for row in hess for q in row)
+    zf = float(zeta.mid())
+    mp_vs = [abs(float(lam_mp - hi(lam))), abs(float(z_mp - hi(zeta))) / (1 + zf)]
+    mp_derivs = [float(ball_error(g_mp, grad)[0].max() / gmax)]
+    if h_mp is not None:
+        mp_derivs.append(float(ball_error(h_mp, hess)[0].max() / hmax))
+    out.update({"fl_err_lam": ball_error([lam_newton], [lam])[0][0],
+                "fl_err_zeta": ball_error([z], [zeta])[0][0] / (1 + zf),
+                "fl_err_grad": float(eg.max() / gmax), "fl_err_hess": float(eh.max() / hmax),
+                "flint_rad": float(max(float(lam.rad()), float(zeta.rad()) / (1 + zf), rg.max() / gmax,
+                                       rh.max() / hmax)),
+                "mp_vs_fl": max(mp_vs), "mp_vs_fl_derivs": max(mp_derivs)})
+    return out
 
 
 # ------------------------------------------------------------------ stage 4
@@ -523,6 +772,13 @@ SDP_DENSE_MAX_FLOPPY = 70
 SDP_CP_MAX_FLOPPY = 400
 #: eigenpairs near the shift asked of shift-invert and LOBPCG (hk_test asks 4)
 N_EIGS = 4
+#: LOBPCG stops at residual LOBPCG_RTOL·‖H_k‖ (an absolute 1e-12 is below eps‖H_k‖ at
+#: k ~ 10⁶·k_ref, so it ran to LOBPCG_MAXITER however close it was), or after LOBPCG_MAXITER
+LOBPCG_RTOL = 1e-12
+LOBPCG_MAXITER = 500
+#: ILU preconditioner of H_k + ‖H‖∞I: SuperLU's drop tolerance (1e-4: accurate on every
+#: trial packing, 40–500 iterations)
+ILU_DROP_TOL = 1e-4
 
 
 def margin_error(value, ref, tol):
@@ -588,13 +844,46 @@ def hk_row_values(d, lam, X):
     return row
 
 
-def lobpcg_hk(Hk, n_eigs=N_EIGS, maxiter=500):
-    """The smallest eigenpairs of H_k by LOBPCG, no preconditioner (as stage 1): (λ, X, its)."""
+def lobpcg_hk(Hk, norm_hk, precond=None, hinf=None, n_eigs=N_EIGS, maxiter=LOBPCG_MAXITER):
+    """The smallest eigenpairs of H_k by LOBPCG, stopping at residual LOBPCG_RTOL·‖H_k‖:
+    (λ, X, iterations, preconditioner label).  ``precond``: None (as stage 1), "ldl" or "ilu"
+    (`hk_preconditioner`, with ``hinf`` = ‖H‖∞); building it is part of the time."""
     from scipy.sparse.linalg import lobpcg
 
+    M, label = hk_preconditioner(Hk, precond, hinf) if precond else (None, None)
     X = np.random.default_rng(0).standard_normal((Hk.shape[0], n_eigs))
-    out = lobpcg(Hk, X, largest=False, tol=1e-12, maxiter=maxiter, retLambdaHistory=True)
-    return out[0], out[1], (len(out[2]) if len(out) > 2 else 0)
+    out = lobpcg(Hk, X, M=M, largest=False, tol=LOBPCG_RTOL * norm_hk, maxiter=maxiter,
+                 retLambdaHistory=True)
+    return out[0], out[1], (len(out[2]) if len(out) > 2 else 0), label
+
+
+def gershgorin_bound(H):
+    """max_i Σ_j |H_ij| ≥ ‖H‖₂, so H_k + bound·I = k A Aᵀ + (bound·I − H) ⪰ 0."""
+    return float(abs(H).sum(axis=1).max())
+
+
+def hk_preconditioner(Hk, kind, hinf):
+    """A symmetric positive-definite preconditioner T ≈ (H_k + σI)⁻¹ for LOBPCG, and its label.
+
+    LOBPCG needs T ≻ 0 (Knyazev 2001).  H_k − (−σ)I is shifted by σ = 10⁻²·‖H‖∞ first, raised
+    ×10 while the LDLᵀ inertia of H_k + σI counts a negative pivot (an indefinite H_k: the
+    lattices), and capped at the Gershgorin bound ‖H‖∞ (`gershgorin_bound`), where
+    H_k + σI ⪰ 0 holds for any k.  A σ just above −λ_min makes T close to shift-invert near
+    λ_min (fast); σ = ‖H‖∞ is always safe (slower: 4–7× more iterations on the MD H_k in a
+    trial run).  ``kind``: "ldl", T by the full qdldl LDLᵀ (`ldl_inverse_operator`);
+    "ilu", T by SuperLU's incomplete LU of H_k + ‖H‖∞·I (drop tolerance ILU_DROP_TOL).
+    """
+    from scipy.sparse.linalg import LinearOperator, spilu
+
+    n = Hk.shape[0]
+    if kind == "ilu":
+        il = spilu((Hk + hinf * sp.identity(n, format="csc")).tocsc(), drop_tol=ILU_DROP_TOL,
+                   fill_factor=10)
+        return LinearOperator((n, n), matvec=il.solve, dtype=float), "ILU, σ = ‖H‖∞"
+    sigma, tries = 1e-2 * hinf, 1
+    while sigma < hinf and ldl_inertia(Hk, -sigma) != 0:
+        sigma, tries = min(10.0 * sigma, hinf), tries + 1
+    return ldl_inverse_operator(Hk, -sigma), f"σ = {sigma / hinf:.0e}·‖H‖∞, {tries} LDLᵀ"
 
 
 def shift_invert_hk(Hk, shift, n_eigs=N_EIGS):
@@ -619,9 +908,10 @@ def stress_margins(d, V, f):
     return hv, hk
 
 
-def second_order_rows(name, n, p, c, system):
+def second_order_rows(name, n, p, c, system, echo=False):
     """Stage 4 on one packing with floppy modes: H_V, H_k eigen-methods, LDLᵀ inertia, and with
-    several self-stresses the pre-stress SDP against the cutting plane and the bundle."""
+    several self-stresses the pre-stress SDP against the cutting plane and the bundle
+    (``echo``: each row printed when it is done)."""
     from jamcert.opt import sdp
     from jamcert.opt.bundle import maximise_min_eig
 
@@ -642,6 +932,8 @@ def second_order_rows(name, n, p, c, system):
             if row.get("ref") is not None:
                 row["agrees"] = row["verdict"] == (sign_class(row["ref"], tol) or "undecided")
         rows.append(row)
+        if echo:
+            show([row])
         return row
 
     ns = d["ns"]
@@ -668,12 +960,16 @@ def second_order_rows(name, n, p, c, system):
         add("H_k shift-invert (eigsh + qdldl)", t, status=type(res).__name__)
     else:
         add("H_k shift-invert (eigsh + qdldl)", t, **hk_row_values(d, *res))
-    res, t = _quiet(lobpcg_hk, d["Hk"])
-    if isinstance(res, Exception):
-        add("H_k LOBPCG (no preconditioner)", t, status=type(res).__name__)
-    else:
-        add("H_k LOBPCG (no preconditioner)", t, status=f"{res[2]} iterations",
-            **hk_row_values(d, res[0], res[1]))
+    hinf = gershgorin_bound(d["H"])
+    for precond, label in ((None, "H_k LOBPCG (no preconditioner)"),
+                           ("ldl", "H_k LOBPCG (LDLᵀ of H_k + σI)"),
+                           ("ilu", "H_k LOBPCG (ILU of H_k + ‖H‖∞I)")):
+        res, t = _quiet(lobpcg_hk, d["Hk"], d["norm_hk"], precond, hinf)
+        if isinstance(res, Exception):
+            add(label, t, status=type(res).__name__)
+        else:
+            status = f"{res[2]} it" + (f", {res[3]}" if res[3] else "")
+            add(label, t, status=status, **hk_row_values(d, res[0], res[1]))
     # the counts of hk_test: below 0 (one stress) and below DECISION_BAND·tol (several)
     for shift, label in ((0.0, "0"), (DECISION_BAND * tol, "10·tol")):
         neg, t = _quiet(ldl_inertia, d["Hk"], shift)
@@ -771,6 +1067,17 @@ def plot(srows, prows, grows, pairs, orows=(), img=IMG):
     return out
 
 
+def show(rows):
+    """Print each row as it is finished (method, CPU s, the decisive columns), return them."""
+    keys = ("status", "n_ss", "rel_res", "proved", "ratio", "margin", "rel_err", "n_neg")
+    for r in rows:
+        rest = ", ".join(f"{k} {r[k]:.3g}" if isinstance(r[k], float) else f"{k} {r[k]}"
+                         for k in keys if r.get(k) is not None)
+        t = r.get("t")
+        print(f"  {r['method']}: " + ("" if t is None else f"{t:.3g} s, ") + rest, flush=True)
+    return rows
+
+
 def main(argv=None):
     import cvxpy
 
@@ -778,13 +1085,16 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true", help="scenes only, fewer geometry pairs")
     ap.add_argument("--cache", default=CACHE)
     ap.add_argument("--no-plot", action="store_true")
+    ap.add_argument("--heavy", action="store_true",
+                    help="add HEAVY_MD_SET (1000 MD ellipsoids, stage 1 on the MD list; ~+5 CPU min: "
+                         "HiGHS direct's dual ray took 187 s, cvxpy-HiGHS 81 s)")
     args = ap.parse_args(argv)
     t0 = time.process_time()
     installed = set(cvxpy.installed_solvers())
     solvers = [s for s in ("clarabel", "highs", "osqp", "scs") if s.upper() in installed]
     print(f"cvxpy {cvxpy.__version__}; LP (13) backends: {solvers}\n")
     srows, prows, orows = [], [], []
-    sysrows = systems(packings(args.quick, args.cache))
+    sysrows = systems(packings(args.quick, args.cache, args.heavy))
     sorows = systems(second_order_packings(args.quick))
     # warm-up (numba compilation, cvxpy's first canonicalisation) on the first scene, discarded
     name, n, p, c, system, _ = sysrows[0]
@@ -792,15 +1102,18 @@ def main(argv=None):
     proof_rows(name, n, p, c, system)
     second_order_rows(name, n, p, c, system)
     for name, n, p, c, system, tc in sysrows:
-        print(f"{name}: N = {n}, A {system.A.shape}, {c.verdict} (order {c.order}), certify {tc:.2f} s",
-              flush=True)
-        srows += stress_rows(name, n, system.A, solvers)
-        if c.verdict == "jammed" and c.self_stress is not None:
-            prows += proof_rows(name, n, p, c, system)
-    for name, n, p, c, system, _ in sysrows + sorows:
-        if c.verdict == "jammed" and c.self_stress is not None:
+        said = "stage 1 only, not certified" if c is None else f"{c.verdict} (order {c.order}), certify"
+        print(f"{name}: N = {n}, A {system.A.shape}, {said} {tc:.2f} s", flush=True)
+        srows += stress_rows(name, n, system.A, solvers, echo=True)
+        if c is not None and c.verdict == "jammed" and c.self_stress is not None:
+            prows += show(proof_rows(name, n, p, c, system))
+    # the benchmark set's jammed packings, and every added lattice with a strict self-stress
+    # (the periodic ones are not jammed: their margins must come out negative)
+    jammed = [r for r in sysrows if r[3] is not None and r[3].verdict == "jammed"]
+    for name, n, p, c, system, _ in jammed + sorows:
+        if c.self_stress is not None:
             print(f"stage 4, {name}: N_f = {system.A.shape[0]}", flush=True)
-            orows += second_order_rows(name, n, p, c, system)
+            orows += second_order_rows(name, n, p, c, system, echo=True)
     fmt = {"t": ".3g", "rel_res": ".1e", "min/max f": ".3g", "value": ".4g", "ratio": ".3g", "k": ".2g",
            "t_pair": ".2e", "max_err": ".1e", "margin": ".7g", "ref": ".7g", "rel_err": ".1e",
            "eig_res": ".1e", "floppy_res": ".1e", "other": ".7g"}

@@ -54,6 +54,22 @@ def test_every_self_stress_route_meets_the_stated_residual(fig5_system):
             assert r["n_ss"] == c.n_stresses
 
 
+def test_preconditioned_lobpcg_finds_the_eight_lattice_stresses():
+    """With the LDLᵀ preconditioner LOBPCG finds all 8 self-stresses of the 6 × 6 lattice to
+    ‖AS‖/‖A‖ < 1e-12 (the doc: ≤ 7e-14 on the MD set), in far fewer iterations than without."""
+    p = scenes.rectangular_lattice(6, 6, alpha=2.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        A = certify(p).details["system"].A
+        S, its = sva.lobpcg_stresses(A, precond=True)
+        _, its_plain = sva.lobpcg_stresses(A)
+    assert S.shape[1] == 8
+    A = A.toarray()
+    assert np.linalg.norm(A @ S, 2) / np.linalg.norm(A, 2) < 1e-12
+    assert np.linalg.matrix_rank(S, tol=1e-8) == 8  # eight independent stresses, not one repeated
+    assert its < its_plain
+
+
 def test_the_residual_column_sees_a_wrong_stress(fig5_system):
     """rel_residual is not blind: a perturbed f scores far above the bound."""
     _, c, system = fig5_system
@@ -104,6 +120,41 @@ def test_newton_bisection_and_float_derivatives_agree_with_mpmath_to_the_stated_
             assert e["err_hess"] < HESS_REL, e
     agree = [r for r in rows if r["method"] == "λ* Newton vs bisection"]
     assert len(agree) == 2 and all(r["max_err"] < LAMBDA_AGREE for r in agree)
+
+
+def test_arb_reference_encloses_the_sphere_values():
+    """The arb balls contain the closed forms of spheres (λ* = a_A/(a_A + a_B), ζ, ∂ζ/∂r_B and
+    ∂²ζ/∂r_B² = 2I/(a_A + a_B)², rotations inert), and their radii are below 1e-45."""
+    flint = pytest.importorskip("flint")
+    aA, aB = 1.0, 2.5
+    r = np.array([1.2, -2.0, 2.9])
+    lam, zeta, grad, hess = sva.flint_reference(r, aA**2 * np.eye(3), aB**2 * np.eye(3), True, 0.3)
+    s = flint.arb(aA + aB)
+    rr = [flint.arb(float(x)) for x in r]
+    assert lam.contains(flint.arb(aA) / s)
+    assert zeta.contains(sum(x * x for x in rr) / s**2 - 1)
+    for i in range(3):
+        assert grad[6 + i].contains(2 * rr[i] / s**2) and grad[i].contains(-2 * rr[i] / s**2)
+        assert grad[3 + i].contains(0) and grad[9 + i].contains(0)
+        for j in range(3):
+            assert hess[6 + i][6 + j].contains(2 * float(i == j) / s**2)
+    assert max(float(b.rad()) for b in [lam, zeta, *grad, *sum(hess, [])]) < 1e-45
+
+
+def test_float_results_and_the_mpmath_reference_lie_within_the_stated_bounds_of_the_arb_balls():
+    pytest.importorskip("flint")
+    rows, pairs = sva.geometry_rows(4, 1, seed=5, with_flint=True)
+    for e in pairs:
+        assert e["flint_rad"] < 1e-45, e  # every pair enclosed, tightly
+        assert e["mp_vs_fl"] < 1e-40, e  # mpmath's 50-digit λ*, ζ agree with the balls
+        # its derivatives as doubles: rounding, and its second differences' 1e-50/h² ~ 1e-20
+        assert e["mp_vs_fl_derivs"] < 1e-15, e
+        assert e["fl_err_lam"] < LAMBDA_AGREE and e["fl_err_zeta"] < ZETA_REL, e
+        assert e["fl_err_grad"] < GRAD_REL and e["fl_err_hess"] < HESS_REL, e
+    # the arb ∇²ζ of the one pair mpmath also did agrees with mpmath's error measure
+    for e in pairs:
+        if "err_hess" in e:
+            assert abs(e["err_hess"] - e["fl_err_hess"]) < 1e-18, e
 
 
 # ------------------------------------------------------------------ stage 4
@@ -171,3 +222,37 @@ def test_the_inertia_count_equals_the_number_of_negative_dense_eigenvalues(latti
     assert gaps.size >= 3
     for j in gaps[:4]:
         assert ldl_inertia(d["Hk"], 0.5 * (ref[j] + ref[j + 1])) == j + 1
+
+
+#: preconditioned LOBPCG against dense eigh (docs/speed_vs_accuracy.md, stage 4: 2e-12 … 1e-8)
+LOBPCG_PRECOND_REL = 1e-8
+
+
+def test_preconditioned_lobpcg_finds_lambda_min_where_the_plain_one_does_not(lattice_rows):
+    """On the indefinite H_k of the 6 × 6 lattice, LOBPCG with the LDLᵀ or ILU preconditioner
+    returns the dense λ_min (which shift-invert does not); without one it stops short."""
+    d, rows = lattice_rows
+    for label in ("H_k LOBPCG (LDLᵀ of H_k + σI)", "H_k LOBPCG (ILU of H_k + ‖H‖∞I)"):
+        r = rows[label]
+        assert r["margin"] < 0 and r["rel_err"] < LOBPCG_PRECOND_REL, r
+        assert r["eig_res"] < 1e-11 and r["agrees"], r
+    assert rows["H_k LOBPCG (no preconditioner)"]["rel_err"] > 1e-3
+
+
+def test_the_ldl_preconditioner_is_positive_definite_on_a_periodic_lattice():
+    """The σ ladder stops at an H_k + σI with no negative pivot: the dense λ_min + σ > 0,
+    and LOBPCG with it matches the dense λ_min of the periodic 4 × 4 lattice's H_k."""
+    p = scenes.periodic_rectangular_lattice(4, 4)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        c = certify(p)
+        d = sva.second_order_setup(p, c, c.details["system"])
+    hinf = sva.gershgorin_bound(d["H"])
+    assert hinf >= np.abs(np.linalg.eigvalsh(d["H"].toarray())).max()
+    ref = d["ref_eigs"][0]
+    assert ref < 0
+    T, label = sva.hk_preconditioner(d["Hk"], "ldl", hinf)
+    sigma = float(label.split("σ = ")[1].split("·")[0]) * hinf
+    assert ref + sigma > 0
+    lam, X, _, _ = sva.lobpcg_hk(d["Hk"], d["norm_hk"], "ldl", hinf)
+    assert abs(lam.min() - ref) < LOBPCG_PRECOND_REL * abs(ref)
