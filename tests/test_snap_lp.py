@@ -285,7 +285,7 @@ def test_a_slow_climb_stops_the_chain_only_when_its_gains_do_not_decay(monkeypat
 
     gains = iter(1e-7 * decay**k for k in range(1000))
 
-    def lp_step(current, dof, unit, grow, net, ell, penalised=True):
+    def lp_step(current, dof, unit, grow, net, ell, penalised=True, backend="highs"):
         y = np.ones(len(net.i))
         return (np.zeros(dof.n_dof), next(gains), y), SimpleNamespace(wall_time=0.0)
 

@@ -225,10 +225,10 @@ def _lp_step(current, dof, unit, grow, net, ell, penalised=True, backend="highs"
     return (res.x[:n] - res.x[n:2 * n], float(res.x[2 * n]), res.y), res
 
 
-def _active(multipliers, rtol=LP_ACTIVE):
-    """The pairs whose multiplier exceeds ``rtol`` × the largest, in standard order."""
+def _active(multipliers):
+    """The pairs whose multiplier exceeds ``LP_ACTIVE`` × the largest, in standard order."""
     top = max(max(multipliers.values(), default=0.0), 1e-300)
-    return sorted(k for k, v in multipliers.items() if v > rtol * top)
+    return sorted(k for k, v in multipliers.items() if v > LP_ACTIVE * top)
 
 
 def _plain_multipliers(current, dof, unit, grow, allnet, keep, ell):
@@ -243,8 +243,7 @@ def _plain_multipliers(current, dof, unit, grow, allnet, keep, ell):
     return {} if plain is None else dict(zip([keys[k] for k in sel], plain[2], strict=True))
 
 
-def _polish(current, multipliers, plain, grow, tol, max_iter, amin, degenerate_ok,
-            rtol=LP_ACTIVE):
+def _polish(current, multipliers, plain, grow, tol, max_iter, amin, degenerate_ok):
     """Newton polish at the end of the chain; (NewtonRounds, contacts).
 
     Three starts, in order: the active pairs and multipliers of the penalised LP (a
@@ -255,12 +254,12 @@ def _polish(current, multipliers, plain, grow, tol, max_iter, amin, degenerate_o
     at a trust radius far above the gaps).  Measured: at the end of the packing-generation chain
     the first two met a singular system.
     """
-    contacts = _active(multipliers, rtol)
+    contacts = _active(multipliers)
     for start in (lambda: multipliers, plain):
         found = start()
         if not found:
             continue
-        contacts = _active(found, rtol)
+        contacts = _active(found)
         try:
             return newton_rounds(current, contacts, np.array([found[k] for k in contacts]),
                                  grow, tol, max_iter, amin), contacts
@@ -420,11 +419,15 @@ def lp_chain(packing: Packing, proposed, grow, tol: float, max_iter: int, amin: 
                 # packing that can still grow (measured: `inconclusive` on the
                 # packing-generation file)
                 # (unpenalised, the LP's own multipliers are a vertex's already)
+                # Clarabel's multipliers at the end of a chain spread over the optimal face
+                # (10⁴ disks: 21,472 pairs above LP_ACTIVE_IPM where a vertex has ~19,000,
+                # and Newton stalled at 3e-7 on them): the polish starts from HiGHS's vertex
+                vertex = backend == "highs"
                 plain = (partial(_plain_multipliers, current, dof, unit, grow, allnet, keep, ell)
-                         if penalised else dict)
-                out, contacts = _polish(current, dict(zip(keys, y, strict=True)), plain,
-                                        grow, tol, max_iter, amin, degenerate_ok=done,
-                                        rtol=active_rtol)
+                         if penalised or not vertex else dict)
+                first = dict(zip(keys, y, strict=True)) if vertex else {}
+                out, contacts = _polish(current, first, plain, grow, tol, max_iter, amin,
+                                        degenerate_ok=done)
             except SnapError as exc:  # not yet close enough: go on
                 polish_error = str(exc)
                 polish_failed = polish_failed + 1 if creep else 0
