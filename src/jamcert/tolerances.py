@@ -344,6 +344,13 @@ RUMP_SHIFT_FACTOR = 1.25
 # Relative margin of the retry shift over the a-posteriori error of the first try.
 RUMP_RETRY_MARGIN = 2.0**-10
 
+# Rump's margin search tries the shift c = RUMP_ESTIMATE_FACTOR x (a float estimate of
+# lambda_min) first, and bisects only when that fails.  The estimate comes from an
+# eigensolver (Ritz values are upper bounds on lambda_min, to its tolerance ~1e-6 here),
+# so 3% below it clears the estimate's error, and the certified bound stays above
+# 0.9 lambda_min (test_stability_studies' margin check) at one factorisation.
+RUMP_ESTIMATE_FACTOR = 0.97
+
 # Default relative tolerance of the bisection on shifts (certified_lower_bound): the
 # bound is within ~0.1% of the best one the method can certify; tighter costs more
 # factorisations for no practical gain.

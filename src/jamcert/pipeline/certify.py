@@ -57,7 +57,7 @@ from .first_order import (
     rattler_flex,
 )
 from .margins import BELOW, side
-from .rigorous import attach_proof
+from .rigorous import attach_proof, float_estimate, rescaled_estimate
 from .routes import check_dense_size, check_method, dense_would_repeat, lp_solvers, route_record
 from .second_order import hk_test, hv_test
 from .stages import (
@@ -432,7 +432,12 @@ def analyse_on(backbone: Backbone, *, solver, rank_rtol, rigorous, k, clock, pro
             "fixed_floor_verdict": alt.outcome.verdict, "fixed_floor_reason": alt.outcome.reason}})
     if rigorous and outcome.verdict == "jammed":
         proved_on = (backbone, system) if proof_packing is None else exact_backbone(proof_packing, backbone)
-        outcome = attach_proof(outcome, *proved_on, k=k, clock=clock)
+        estimate = float_estimate(outcome, nulls.sigma_max)
+        if proof_packing is not None:  # the float λ_min is of the working copy's matrices
+            s = float(proof_packing.semiaxes.max() / backbone.packing.semiaxes.max())
+            rotations = bool((backbone.dof.ndof > backbone.packing.dim).any())
+            estimate = rescaled_estimate(estimate, s, rotations)
+        outcome = attach_proof(outcome, *proved_on, k=k, clock=clock, estimate=estimate)
         if approximate and outcome.evidence == "rigorous":
             outcome = replace(outcome, evidence="numerical", reason=outcome.reason + (
                 f"; the proof is for a stress with A f != 0: the rank rule counted sigma = "

@@ -14,7 +14,56 @@ from ..errors import EnclosureError
 from .stages import Backbone, Outcome
 
 
-def prove(backbone: Backbone, system, f, k, *, first_order=False) -> dict:
+def float_estimate(outcome: Outcome, sigma_max):
+    """The float λ_min the stage that decided ``jammed`` already computed, for the proof.
+
+    Order 1: σ_min(A)² from the null spaces (the dense SVD's σ_min, or the sparse route's
+    smallest eigenvalue of A Aᵀ/σ_max², times ``sigma_max``²).  Order 2: ``(k, λ_min(H_k))``
+    of `second_order.hk_test` or of the bundle, or ``(None, −λ_max(H_V))`` of the dense
+    test or of the SDP's stress (λ_min(H_k) ≤ −λ_max(H_V), equal as k → ∞).  None when no stage computed one.
+    Only a starting shift for Rump's margin search (`jamcert.verify.prove_positive_definite`).
+    """
+    checks = outcome.checks
+    if outcome.order == 1:
+        null = checks.get("null_spaces", {})
+        if null.get("sigma_min") is not None:
+            return float(null["sigma_min"]) ** 2
+        eigs = null.get("smallest_eigs")
+        if eigs and "A A^T" in null.get("route", "") and sigma_max:
+            return float(eigs[0]) * float(sigma_max) ** 2
+        return None
+    if "bundle" in checks:
+        return float(checks["bundle"]["k"]), float(checks["bundle"]["lambda_min"])
+    if checks.get("H_k", {}).get("smallest_eigs"):
+        return float(checks["H_k"]["k"]), float(checks["H_k"]["smallest_eigs"][0])
+    if "sdp" in checks:  # H_V of the SDP's stress, recomputed by its re-check
+        lmax = checks["sdp"].get("recomputed_max_eig")
+        return None if lmax is None else (None, -float(lmax))
+    if "H_V" in checks:
+        return None, -float(checks["H_V"]["max_eig"])
+    return None
+
+
+def rescaled_estimate(estimate, s, rotations):
+    """`float_estimate` of the working copy, for the exact copy whose lengths are ``s`` times its.
+
+    The exact copy's matrices are D M D with D = 1/s on translation DOFs and 1 on rotation
+    DOFs (ζ is scale-free), at the same k and f: λ_min scales by exactly 1/s² without
+    rotational DOFs, and by a factor between min(1, 1/s²) and max(1, 1/s²) with them, so
+    the estimate becomes those two values (tried largest first).
+    """
+    if estimate is None:
+        return None
+    factors = (1.0 / s**2,) if not rotations else (max(1.0, 1.0 / s**2), min(1.0, 1.0 / s**2))
+
+    def scale(lam):
+        return tuple(lam * g for g in factors)
+    if np.isscalar(estimate):
+        return scale(estimate)
+    return estimate[0], scale(estimate[1])
+
+
+def prove(backbone: Backbone, system, f, k, *, first_order=False, estimate=None) -> dict:
     """Rigorous H_k ≻ 0 for the stress ``f``, with the equilibrium defect ‖A f‖.
 
     ``first_order`` (a ``jammed`` at order 1: no floppy mode) first tries the proof of
@@ -33,6 +82,9 @@ def prove(backbone: Backbone, system, f, k, *, first_order=False) -> dict:
     f : (M,) float array
     k : float or None
         Stiffness of H_k (None: chosen to maximise the certified margin).
+    estimate : optional
+        `float_estimate` of the matrix proved: σ_min² (or a tuple of candidates) at order 1,
+        ``(k, λ)`` at order 2.
 
     Returns
     -------
@@ -51,10 +103,13 @@ def prove(backbone: Backbone, system, f, k, *, first_order=False) -> dict:
         enclosed = True
     except EnclosureError as exc:
         enclosure_note = f"; the geometry enclosure failed: {exc}"
-    rank = prove_full_row_rank(system, A_rad=radii.get("A_rad")) if first_order and k is None else None
+    rank = None
+    if first_order and k is None:
+        rank = prove_full_row_rank(system, A_rad=radii.get("A_rad"),
+                                   estimate=estimate)
     proof = rank
     if rank is None or not rank["proved"]:
-        proof = prove_jammed(system, f, k=k, **radii)
+        proof = prove_jammed(system, f, k=k, estimate=None if first_order else estimate, **radii)
         if rank is not None:
             proof["full_row_rank"] = {"proved": False, "message": rank["message"]}
     Af = system.A @ f
@@ -68,14 +123,16 @@ def prove(backbone: Backbone, system, f, k, *, first_order=False) -> dict:
     return proof
 
 
-def attach_proof(outcome: Outcome, backbone: Backbone, system, *, k, clock) -> Outcome:
+def attach_proof(outcome: Outcome, backbone: Backbone, system, *, k, clock, estimate=None) -> Outcome:
     """``outcome`` (``jammed``, numerical) with the proof of `prove` and its evidence.
 
     A proof on the enclosed geometry makes the evidence ``rigorous``; a proof for the
-    floating matrices only, or a failed one, is said in the reason.
+    floating matrices only, or a failed one, is said in the reason.  ``estimate`` is
+    `float_estimate` of ``system`` (None when the proof runs on another copy of the geometry).
     """
     with clock("rigorous"):
-        proof = prove(backbone, system, outcome.f, k, first_order=outcome.order == 1)
+        proof = prove(backbone, system, outcome.f, k, first_order=outcome.order == 1,
+                      estimate=estimate)
     reason, evidence = outcome.reason, outcome.evidence
     if proof.get("proved") and proof.get("geometry_enclosed"):
         evidence = "rigorous"

@@ -438,7 +438,8 @@ def choose_k(
 
 
 def prove_jammed(
-    system, f, k=None, *, method="rump", A_rad=None, blocks_rad=None, f_rad=None, margin=True
+    system, f, k=None, *, method="rump", A_rad=None, blocks_rad=None, f_rad=None, margin=True,
+    estimate=None,
 ) -> dict:
     """Rigorous second-order test: prove H_k = k A A^T - H(f) positive definite.
 
@@ -457,6 +458,12 @@ def prove_jammed(
     A_rad, blocks_rad, f_rad : optional radii (see :func:`enclose_stiffness_hessian`).
     margin : bool
         Bisect for a certified lower bound on lambda_min(H_k).
+    estimate : (k_e, lam_e), optional
+        A float estimate lam_e of lambda_min(k_e A A^T - H(f)) from the caller's own
+        second-order test (``k_e`` None: an estimate valid at any large k, such as
+        -lambda_max(H_V)).  With ``k=None`` the first k tried is then ``k_e`` (the matrix
+        the estimate is of), and Rump's margin search starts at the estimate
+        (`prove_positive_definite`); it only saves factorisations, never enters a bound.
 
     Returns
     -------
@@ -475,10 +482,11 @@ def prove_jammed(
         f_rad=f_rad,
     )
     table = None
+    k_e, lam_e = estimate if estimate is not None else (None, None)
     if k is None:
-        k_paper = PAPER_K * reference_stiffness(system.A, **kw)
+        k_paper = PAPER_K * reference_stiffness(system.A, **kw) if k_e is None else float(k_e)
         mid, rad = enclose_stiffness_hessian(system.A, k_paper, **kw)
-        p = prove_positive_definite(mid, rad, method=method, margin=margin)
+        p = prove_positive_definite(mid, rad, method=method, margin=margin, estimate=lam_e)
         k = k_paper
         if not p.proved:
             m = "rump" if method == "both" else method
@@ -489,15 +497,17 @@ def prove_jammed(
                 mid, rad = enclose_stiffness_hessian(system.A, k, **kw)
                 p = prove_positive_definite(mid, rad, method=method, margin=margin)
     else:
+        # λ_min(k A Aᵀ − H) grows with k (A Aᵀ ⪰ 0): an estimate at k_e ≤ k stays below
+        hint = lam_e if k_e is None or k >= k_e else None
         mid, rad = enclose_stiffness_hessian(system.A, k, **kw)
-        p = prove_positive_definite(mid, rad, method=method, margin=margin)
+        p = prove_positive_definite(mid, rad, method=method, margin=margin, estimate=hint)
     out = _proof_record(p, t0, k=float(k))
     if table is not None:
         out["k_table"] = table
     return out
 
 
-def prove_full_row_rank(system, *, A_rad=None, margin=True) -> dict:
+def prove_full_row_rank(system, *, A_rad=None, margin=True, estimate=None) -> dict:
     """Rigorous first-order test: prove A Aᵀ positive definite (A of full row rank).
 
     With a strict self-stress f > 0, a first-order flex q (Aᵀq ≥ 0) has fᵀAᵀq = 0, so
@@ -506,6 +516,9 @@ def prove_full_row_rank(system, *, A_rad=None, margin=True) -> dict:
     one enclosure of A Aᵀ (A's radii ``A_rad``, outward rounding) and Rump's test.
     Measured on 1000 MD spheres (N_f = 2925): 0.16 s, where the H_k proof spent 2.5 s
     because k = PAPER_K·k_ref was too small and `choose_k` scanned (docs/scale.md).
+
+    ``estimate`` (a float σ_min(A)², e.g. from the null-space stage) starts Rump's margin
+    search there (`prove_positive_definite`).
 
     Returns
     -------
@@ -519,7 +532,7 @@ def prove_full_row_rank(system, *, A_rad=None, margin=True) -> dict:
     m = system.A.shape[1]
     mid, rad = enclose_stiffness_hessian(system.A, 1.0, A_rad=A_rad, blocks=system.blocks,
                                          index=system.index, f=np.zeros(m))
-    p = prove_positive_definite(mid, rad, method="rump", margin=margin)
+    p = prove_positive_definite(mid, rad, method="rump", margin=margin, estimate=estimate)
     return _proof_record(p, t0, matrix="A A^T", k=None)
 
 

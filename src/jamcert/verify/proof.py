@@ -30,6 +30,7 @@ from ..tolerances import (
     BISECTION_MAX_ITER,
     BISECTION_RTOL,
     RUMP_RETRY_MARGIN,
+    RUMP_ESTIMATE_FACTOR,
     RUMP_SHIFT_FACTOR,
 )
 from .cholesky import (
@@ -521,6 +522,7 @@ def prove_positive_definite(
     rtol: float = BISECTION_RTOL,
     max_iter: int = BISECTION_MAX_ITER,
     ordering: str = "amd",
+    estimate: float | None = None,
 ) -> Proof:
     """Prove that every symmetric H with |H - H_mid| <= H_rad is positive definite.
 
@@ -547,6 +549,12 @@ def prove_positive_definite(
         CHOLMOD factor along cvxopt's AMD order).  AMD has the least fill; on
         packing-like H_k the natural (particle-by-particle) order widened less but
         filled ~10x more (docs/verify.md).
+    estimate : float or sequence of float, optional
+        Floating-point estimates of λ_min(H_mid) (an eigensolver's; several when only a
+        range is known).  With ``margin``, Rump's test first tries the shifts
+        RUMP_ESTIMATE_FACTOR·estimate, largest first: one factorisation each, and done at
+        the first that succeeds (the bound is Rump's, from that factorisation); the
+        bisection below the smallest when none does.  It never enters the bound itself.
 
     Returns
     -------
@@ -559,7 +567,7 @@ def prove_positive_definite(
     mid, rad, n, use_sparse = prepare_interval_matrix(H_mid, H_rad, fn, sparse)
     if method == "both":
         parts = tuple(
-            _prove_one(m, mid, rad, n, use_sparse, margin, rtol, max_iter, None, ordering)
+            _prove_one(m, mid, rad, n, use_sparse, margin, rtol, max_iter, None, ordering, estimate)
             for m in ("rump", "interval_cholesky")
         )
         proved = any(p.proved for p in parts)
@@ -577,7 +585,7 @@ def prove_positive_definite(
             parts=parts,
             factorizations=sum(p.factorizations for p in parts),
         )
-    return _prove_one(method, mid, rad, n, use_sparse, margin, rtol, max_iter, t0, ordering)
+    return _prove_one(method, mid, rad, n, use_sparse, margin, rtol, max_iter, t0, ordering, estimate)
 
 
 def certified_lower_bound(
@@ -627,7 +635,44 @@ def _diag_upper(mid, rad):
     return float(np.nextafter(np.min(d), np.inf)) if d.size else 0.0
 
 
-def _prove_one(method, mid, rad, n, use_sparse, margin, rtol, max_iter, t0=None, ordering="amd"):
+def _hint_shifts(estimate, c0, upper):
+    """The first shifts of Rump's margin search from float estimates of λ_min, descending.
+
+    RUMP_ESTIMATE_FACTOR × each of ``estimate`` (a float or a sequence of them) that lies
+    strictly between the a-priori shift ``c0`` (below it an estimate says nothing the
+    a-priori try would not) and the diagonal bound ``upper``.
+    """
+    if estimate is None or not np.isfinite(c0):
+        return []
+    values = np.atleast_1d(np.asarray(estimate, dtype=float))
+    shifts = {RUMP_ESTIMATE_FACTOR * float(e) for e in values if np.isfinite(e)}
+    return sorted((c for c in shifts if c0 < c < upper), reverse=True)
+
+
+def _rump_proof(method, eng, best, c_best, mid, n, margin, nfact, t0) -> Proof:
+    """The `Proof` of a successful Rump test: bound ``best`` from the factorisation at ``c_best``."""
+    maxd = float(np.max(np.abs(mid.diagonal()))) if n else 0.0
+    timings = dict(eng.timings)
+    timings["total"] = time.perf_counter() - t0
+    msg = f"proved: Cholesky of H - c I succeeded, certified lambda_min >= {best:.6e}"
+    if margin:
+        msg += f" ({nfact} factorisations)"
+    return Proof(
+        True,
+        method,
+        float(best),
+        c_best / maxd if maxd else None,
+        float(c_best),
+        None,
+        n,
+        timings,
+        msg,
+        factorizations=nfact,
+    )
+
+
+def _prove_one(method, mid, rad, n, use_sparse, margin, rtol, max_iter, t0=None, ordering="amd",
+               estimate=None):
     if t0 is None:
         t0 = time.perf_counter()
     if n == 0:
@@ -638,8 +683,17 @@ def _prove_one(method, mid, rad, n, use_sparse, margin, rtol, max_iter, t0=None,
         c0 = RUMP_SHIFT_FACTOR * eng.apriori_shift()
         if not np.isfinite(c0):
             c0 = np.inf
+        nfact, hi_c = 0, upper
+        for c_hint in _hint_shifts(estimate, c0, upper) if margin else ():
+            # the common case: one factorisation at a shift just below the float estimate;
+            # sigma is Rump's bound from that factorisation, whatever the estimate was
+            ok, sigma = eng.run(c_hint)
+            nfact += 1
+            if ok and sigma > 0:
+                return _rump_proof(method, eng, sigma, c_hint, mid, n, margin, nfact, t0)
+            hi_c = c_hint  # the estimate was too high: search below it
         ok, sigma = (False, None) if not np.isfinite(c0) else eng.run(c0)
-        nfact = 1
+        nfact += 1
         if ok and not sigma > 0:
             # Cholesky succeeded but the bound exceeded c: the bound at c is an upper
             # bound for the bound at any larger shift (b_jj decreases), so retry once.
@@ -648,7 +702,7 @@ def _prove_one(method, mid, rad, n, use_sparse, margin, rtol, max_iter, t0=None,
             nfact += 1
         best, c_best = (sigma, c0) if ok and sigma > 0 else (None, None)
         if best is not None and margin:
-            lo_c, hi_c = c0, upper
+            lo_c = c0
             for _ in range(max_iter):
                 if hi_c - lo_c <= rtol * max(best, np.finfo(float).tiny):
                     break
@@ -661,10 +715,10 @@ def _prove_one(method, mid, rad, n, use_sparse, margin, rtol, max_iter, t0=None,
                         best, c_best = s_c, c
                 else:
                     hi_c = c
-        maxd = float(np.max(np.abs(mid.diagonal()))) if n else 0.0
-        timings = dict(eng.timings)
-        timings["total"] = time.perf_counter() - t0
         if best is None:
+            maxd = float(np.max(np.abs(mid.diagonal()))) if n else 0.0
+            timings = dict(eng.timings)
+            timings["total"] = time.perf_counter() - t0
             msg = (
                 f"floating-point Cholesky of H - c I failed (c = {c0:.3e}) or the error "
                 "bound exceeded c: not proved"
@@ -681,21 +735,7 @@ def _prove_one(method, mid, rad, n, use_sparse, margin, rtol, max_iter, t0=None,
                 msg,
                 factorizations=nfact,
             )
-        msg = f"proved: Cholesky of H - c I succeeded, certified lambda_min >= {best:.6e}"
-        if margin:
-            msg += f" ({nfact} factorisations)"
-        return Proof(
-            True,
-            method,
-            float(best),
-            c_best / maxd if maxd else None,
-            float(c_best),
-            None,
-            n,
-            timings,
-            msg,
-            factorizations=nfact,
-        )
+        return _rump_proof(method, eng, best, c_best, mid, n, margin, nfact, t0)
 
     eng = IntervalCholeskySparse(mid, rad, n, ordering) if use_sparse else IntervalCholeskyDense(mid, rad, n)
     status, idx, dlo, dhi = eng.run(0.0)
