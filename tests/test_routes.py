@@ -248,3 +248,55 @@ def test_sparse_null_spaces_that_disagree_fall_back_to_dense(monkeypatch):
     assert (cert.verdict, cert.order) == SCENES[name][1:3], cert.reason
     fb = cert.checks["route"]["fallbacks"]
     assert fb[0]["stage"] == "null_spaces" and "disagree" in fb[0]["why"]
+
+
+def _restarting_packing():
+    """Fig. 7's jammed disk, and far from it a mobile disk on three small fixed disks whose
+    normals (0°, 45°, 90°) span a quarter plane only: its three contacts carry a self-stress
+    of both signs, so LP (13) finds a non-strict stress, the disk is idle, and certify
+    restarts with it a rattler — on the core alone, whose self-stress is unique."""
+    from jamcert.packing import Packing
+
+    ang = np.deg2rad([90.0, 210.0, 330.0])
+    core = np.vstack([[0.0, 0.0], 2.0 * np.column_stack([np.cos(ang), np.sin(ang)])])
+    loose_at, r = np.array([10.0, 0.0]), 0.5
+    a2 = np.deg2rad([0.0, 45.0, 90.0])
+    loose = np.vstack([loose_at, loose_at + (1.0 + r) * np.column_stack([np.cos(a2), np.sin(a2)])])
+    return Packing(dim=2, centers=np.vstack([core, loose]),
+                   semiaxes=np.array([[1.0, 1.0]] * 5 + [[r, r]] * 3), orientations=np.zeros(8),
+                   frozen=np.array([False, True, True, True, False, True, True, True]))
+
+
+def test_route_records_only_the_final_pass_after_a_rattler_restart(monkeypatch):
+    calls = []
+    real = lp.strict_self_stress
+
+    def counted(*a, **kw):
+        calls.append(kw.get("solver"))
+        return real(*a, **kw)
+
+    monkeypatch.setattr(lp, "strict_self_stress", counted)
+    cert = certify(_restarting_packing())
+    assert (cert.verdict, cert.order) == ("jammed", 1), cert.reason
+    assert cert.rattlers == [4] and calls == ["clarabel"]  # the first pass ran LP (13)
+    route = cert.checks["route"]
+    assert route["self_stress"] == "the unique self-stress" and "lp" not in route
+
+
+def test_hk_one_stress_counts_eigenvalues_below_the_margin(monkeypatch):
+    """One self-stress on the sparse route: the LDLᵀ inertia is of H_k − DECISION_BAND·tol·I
+    (the margins rule), as with several stresses — not of H_k itself."""
+    from jamcert.tolerances import DECISION_BAND
+
+    S2 = importlib.import_module("jamcert.pipeline.second_order")
+    shifts, real = [], S2.ldl_inertia
+
+    def spy(M, shift, *a, **kw):
+        shifts.append(shift)
+        return real(M, shift, *a, **kw)
+
+    monkeypatch.setattr(S2, "ldl_inertia", spy)
+    cert = certify(scene("fig5"), method="sparse")
+    assert (cert.verdict, cert.order) == ("jammed", 2), cert.reason
+    tol = cert.checks["H_k"]["zero_tol"]
+    assert shifts == [pytest.approx(DECISION_BAND * tol)] and tol > 0

@@ -153,8 +153,8 @@ def certify(
               "length_unit": unit, **network_checks(net, contact_tol, packing)}
     backbone = make_backbone(packing, net, rattlers, keep)
     for restart in range(MAX_RATTLER_RESTARTS + 1):
-        analysis = analyse(backbone, solver=solver, rank_rtol=rank_rtol, rigorous=rigorous, k=k,
-                           clock=clock, proof_packing=exact, method=method, solvers=solvers)
+        analysis = analyse(backbone, solvers=solvers, rank_rtol=rank_rtol, rigorous=rigorous, k=k,
+                           clock=clock, proof_packing=exact, method=method)
         checks.update(analysis.outcome.checks)
         if analysis.idle is None or restart == MAX_RATTLER_RESTARTS:
             break
@@ -339,18 +339,19 @@ class Analysis:
     idle: np.ndarray | None = None
 
 
-def analyse(backbone: Backbone, *, solver, rank_rtol, rigorous, k, clock, proof_packing=None,
-            method="auto", solvers=None) -> Analysis:
+def analyse(backbone: Backbone, *, solvers, rank_rtol, rigorous, k, clock, proof_packing=None,
+            method="auto") -> Analysis:
     """Section V.C on one backbone: null spaces, self-stress, first or second order, proof.
 
     Parameters are those of `certify`; ``clock`` collects the timings and fallbacks;
     ``proof_packing`` (see `exact_copy`) is the geometry the proof encloses when the
     backbone's is a rounded rescaling of the stored one; ``solvers`` are the LP backends to
-    try in turn (`routes.lp_solvers`).  With ``method="auto"``, an ``inconclusive`` of the
+    try in turn (`routes.lp_solvers`; the first is ``certify``'s ``solver``, which the
+    second-order LPs use).  With ``method="auto"``, an ``inconclusive`` of the
     sparse route is re-analysed on the dense route when N_f ≤ DENSE_DOF_LIMIT (`routes`).
     """
-    first = analyse_on(backbone, solver=solver, rank_rtol=rank_rtol, rigorous=rigorous, k=k,
-                       clock=clock, proof_packing=proof_packing, method=method, solvers=solvers)
+    first = analyse_on(backbone, solvers=solvers, rank_rtol=rank_rtol, rigorous=rigorous, k=k,
+                       clock=clock, proof_packing=proof_packing, method=method)
     nulls, system = first.nulls, first.system
     sparse_tried = system is not None and system.A.shape[1] > 0 and (nulls is None or nulls.V is None)
     if (method != "auto" or first.outcome.verdict != "inconclusive" or first.idle is not None
@@ -360,13 +361,14 @@ def analyse(backbone: Backbone, *, solver, rank_rtol, rigorous, k, clock, proof_
     # nulls None: the sparse null spaces of A and Aᵀ disagreed
     stage = "null_spaces" if nulls is None or not nulls.complete else "second_order"
     clock.fell_back(stage, "sparse", "dense", first.outcome.reason)
-    return analyse_on(backbone, solver=solver, rank_rtol=rank_rtol, rigorous=rigorous, k=k,
-                      clock=clock, proof_packing=proof_packing, method="dense", solvers=solvers)
+    return analyse_on(backbone, solvers=solvers, rank_rtol=rank_rtol, rigorous=rigorous, k=k,
+                      clock=clock, proof_packing=proof_packing, method="dense")
 
 
-def analyse_on(backbone: Backbone, *, solver, rank_rtol, rigorous, k, clock, proof_packing, method,
-               solvers) -> Analysis:
+def analyse_on(backbone: Backbone, *, solvers, rank_rtol, rigorous, k, clock, proof_packing,
+               method) -> Analysis:
     """`analyse` on one route (``method``), without the fallback to the dense route."""
+    solver = solvers[0]
     if not backbone.mobile:
         if not backbone.rattlers.any():
             return Analysis(backbone, Outcome("jammed", 1, "numerical",
@@ -381,8 +383,8 @@ def analyse_on(backbone: Backbone, *, solver, rank_rtol, rigorous, k, clock, pro
     check_dense_size(method, nf)
     if m == 0:
         nulls = NullSpaceResult(0, nf)
-        return Analysis(backbone, first_order_flex(backbone, system, "no contacts", solver=solver,
-                                                   clock=clock, solvers=solvers), system, nulls)
+        return Analysis(backbone, first_order_flex(backbone, system, "no contacts", solvers=solvers,
+                                                   clock=clock), system, nulls)
     with clock("null_spaces"):
         # the module's globals, read at call time: tests force the sparse route through them
         nulls = find_null_spaces(system, rank_rtol=rank_rtol, sparse_first_dof=SPARSE_FIRST_DOF,
@@ -393,7 +395,7 @@ def analyse_on(backbone: Backbone, *, solver, rank_rtol, rigorous, k, clock, pro
         return Analysis(backbone, inconclusive(1, "every computed eigenvalue of A^T A is zero: the "
                                                   "self-stress space is larger than the sparse route "
                                                   "resolves", nulls.checks), system, nulls)
-    stress = find_self_stress(backbone, system, nulls, solver=solver, clock=clock, solvers=solvers)
+    stress = find_self_stress(backbone, system, nulls, solvers=solvers, clock=clock)
     if isinstance(stress, Outcome):
         return Analysis(backbone, preceded_by(nulls.checks, stress), system, nulls)
     checks = {**nulls.checks, **stress.checks}
@@ -423,8 +425,8 @@ def analyse_on(backbone: Backbone, *, solver, rank_rtol, rigorous, k, clock, pro
                    and side(balance_defect(system.A, f if outcome.f is None else outcome.f),
                             RANK_RTOL) != BELOW)
     if approximate:
-        alt = analyse(backbone, solver=solver, rank_rtol=RANK_RTOL, rigorous=False, k=k, clock=clock,
-                      method=method, solvers=solvers)
+        alt = analyse(backbone, solvers=solvers, rank_rtol=RANK_RTOL, rigorous=False, k=k, clock=clock,
+                      method=method)
         if alt.outcome.verdict == "not_jammed" and alt.outcome.evidence == "witness":
             return replace(alt, outcome=refuted_by_motion(alt.outcome, nulls.zero_rtol))
         outcome = replace(outcome, checks={**outcome.checks, "approximate_stress": {
@@ -498,7 +500,9 @@ def _certificate(analysis: Analysis, checks, clock, unit, method) -> Certificate
     rigorous = out.rigorous
     if rigorous is None:
         rigorous = {"attempted": False, "message": "no proof attempted"}
-    checks["route"] = route_record(method, checks, rigorous, clock.fallbacks)
+    # the stages of the final pass only: after a rattler restart ``checks`` still holds the
+    # earlier passes' entries (e.g. an LP (13) that found the non-strict stress)
+    checks["route"] = route_record(method, out.checks, rigorous, clock.fallbacks)
     timings = clock.timings
     return Certificate(
         verdict=out.verdict, order=out.order, evidence=out.evidence, reason=out.reason,

@@ -100,8 +100,7 @@ def find_null_spaces(system, *, rank_rtol, sparse_first_dof, dense_dof_limit, me
     return replace(result, checks={"null_spaces": record})
 
 
-def find_self_stress(backbone: Backbone, system, nulls: NullSpaceResult, *, solver, clock,
-                     solvers=None):
+def find_self_stress(backbone: Backbone, system, nulls: NullSpaceResult, *, solvers, clock):
     """Step 1 of Section V.C: a non-negative self-stress, or why there is none.
 
     One self-stress: it is used if it has one sign (else ``not_jammed`` via
@@ -116,8 +115,8 @@ def find_self_stress(backbone: Backbone, system, nulls: NullSpaceResult, *, solv
     decided on the polished stress; any other quantity within its band makes the outcome
     ``inconclusive`` with the reason.
 
-    ``solvers`` (default ``(solver,)``, `routes.lp_solvers`) are the LP backends tried in
-    turn while LP (13) stays undecided, each switch logged on ``clock``.
+    ``solvers`` (`routes.lp_solvers`: ``certify``'s solver, then the fallbacks of "auto") are
+    the LP backends tried in turn while LP (13) stays undecided, each switch logged on ``clock``.
 
     Returns
     -------
@@ -127,8 +126,7 @@ def find_self_stress(backbone: Backbone, system, nulls: NullSpaceResult, *, solv
     m = A.shape[1]
     checks = {}
     if nulls.n_stresses == 0:
-        return first_order_flex(backbone, system, "no self-stress exists", solver=solver, clock=clock,
-                                solvers=solvers)
+        return first_order_flex(backbone, system, "no self-stress exists", solvers=solvers, clock=clock)
     if nulls.n_stresses == 1:
         s = nulls.S[:, 0]
         s = s if s.sum() >= 0 else -s
@@ -139,7 +137,7 @@ def find_self_stress(backbone: Backbone, system, nulls: NullSpaceResult, *, solv
                 return inconclusive(1, f"the unique self-stress has both signs but the singular-value "
                                        f"gap {nulls.gap:.3g} is ambiguous", checks)
             return first_order_flex(backbone, system, "the unique self-stress is not non-negative",
-                                    solver=solver, clock=clock, solvers=solvers)
+                                    solvers=solvers, clock=clock)
         f = s * (m / s.sum())
         if sign is None:
             return inconclusive(1, undecided_reason("the smallest entry of the unique self-stress, "
@@ -150,8 +148,7 @@ def find_self_stress(backbone: Backbone, system, nulls: NullSpaceResult, *, solv
         from ..opt import lp  # cvxpy costs ~1 s to import: only when an LP is needed
 
         basis = nulls.S if nulls.n_stresses <= LP13_BASIS_MAX else None
-        backends = solvers or (solver,)
-        for n_try, backend in enumerate(backends):
+        for n_try, backend in enumerate(solvers):
             with clock("lp13"):
                 # f = S w removes the dependent rows of A f = 0, but with many stresses S is a
                 # large dense block: measured, the full form is faster beyond a few dozen (lp_sdp.md)
@@ -161,14 +158,13 @@ def find_self_stress(backbone: Backbone, system, nulls: NullSpaceResult, *, solv
             kind, f, why = lp13_decision(res, nulls, m, checks["lp13"])
             if kind is not None:
                 break
-            if n_try + 1 < len(backends):
-                clock.fell_back("lp13", backend, backends[n_try + 1], why)
+            if n_try + 1 < len(solvers):
+                clock.fell_back("lp13", backend, solvers[n_try + 1], why)
         if kind is None:
             return inconclusive(1, why, checks, f=f)
         if kind == "none":
             return preceded_by(checks, first_order_flex(backbone, system, "LP (13): no non-negative "
-                                                        "self-stress", solver=solver, clock=clock,
-                                                        solvers=solvers))
+                                                        "self-stress", solvers=solvers, clock=clock))
     # re-check the self-stress against the original matrix, polishing it when within the band
     limit = STRESS_RESIDUAL_FACTOR * max(nulls.zero_rtol, RANK_RTOL)
     af = relative_residual(A, f, nulls.sigma_max)
@@ -261,19 +257,19 @@ def idle_particles(backbone: Backbone, f):
     return (~backbone.packing.frozen) & ~loaded, int(zero.sum())
 
 
-def first_order_flex(backbone: Backbone, system, reason, *, solver, clock, solvers=None) -> Outcome:
+def first_order_flex(backbone: Backbone, system, reason, *, solvers, clock) -> Outcome:
     """Not jammed at first order: a strict flex (LP (14) on all contacts), checked by motion.
 
     ``reason`` says why there is no usable self-stress; the outcome is ``not_jammed``
     (order 1, witness) when the flex passes `find_witness`, else ``inconclusive``.  While
     LP (14) ends undecided (inaccurate, error) or its flex fails the motion check, the next
-    of ``solvers`` (default ``(solver,)``) is tried — another backend returns another point
+    of ``solvers`` (`routes.lp_solvers`) is tried — another backend returns another point
     of the flex cone (interior point against vertex) — and the switch is logged on ``clock``.
     """
     from ..opt import lp
 
     A = system.A
-    backends = (solvers or (solver,)) if A.shape[1] else (None,)
+    backends = solvers if A.shape[1] else (None,)
     for n_try, backend in enumerate(backends):
         if backend is None:  # no contacts (e.g. rattlers kept): every motion is a strict flex
             q, checks = np.eye(A.shape[0])[0], {}

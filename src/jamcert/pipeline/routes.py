@@ -73,7 +73,8 @@ def route_record(method, checks, rigorous, fallbacks) -> dict:
     ----------
     method : str
     checks : dict
-        The certificate's checks (the stages' own records say what ran).
+        The checks of the final pass (the stages' own records say what ran); after a rattler
+        restart the certificate's checks also hold the earlier passes' entries.
     rigorous : dict
         The proof record (``Certificate.rigorous``).
     fallbacks : list of dict

@@ -203,7 +203,8 @@ def sdp_contact_forms(system, V) -> np.ndarray:
 def hk_test(backbone: Backbone, system, nulls: NullSpaceResult, f, *, solver, clock) -> Outcome:
     """Second order on the sparse route: H_k = k A Aᵀ − H(f) with k = PAPER_K·max|H|/max|AAᵀ|.
 
-    Its LDLᵀ inertia and the eigenvalues nearest −HK_SHIFT_RTOL·max|H|: H_k ≻ 0 ⇒
+    The LDLᵀ inertia of H_k − DECISION_BAND·tol·I and the eigenvalues nearest
+    −HK_SHIFT_RTOL·max|H|: no eigenvalue below the margin and λ_min positive beyond it ⇒
     ``jammed``.  H_k not positive definite proves nothing at finite k unless its
     eigenvector, projected on null(Aᵀ), is a floppy mode that yields a checked witness.
     With several self-stresses (and their basis S) the LP (13) stress is tested by the
@@ -219,18 +220,18 @@ def hk_test(backbone: Backbone, system, nulls: NullSpaceResult, f, *, solver, cl
         k_eig = PAPER_K * hmax / float(abs(AAt).max())
         Hk = (k_eig * AAt - H).tocsc()
         tol = HV_EIG_RTOL * hmax
-        if several:
-            # only "is the LP (13) stress enough?": λ_min > DECISION_BAND·tol by inertia alone.
-            # The eigensolve near 0 is skipped: on the periodic 60×60 lattice ARPACK ran for
-            # minutes on the cluster of floppy eigenvalues there, and the bundle does its own
-            neg = ldl_inertia(Hk, DECISION_BAND * tol)
-        else:
-            neg = ldl_inertia(Hk, 0.0)
+        # the margins rule: positive definite means no eigenvalue below DECISION_BAND·tol,
+        # counted by LDLᵀ inertia (independent of the eigensolver)
+        neg = ldl_inertia(Hk, DECISION_BAND * tol)
+        if not several:
+            # with several stresses only "is the LP (13) stress enough?" is asked, by the
+            # inertia alone: on the periodic 60×60 lattice ARPACK ran for minutes on the
+            # cluster of floppy eigenvalues near 0, and the bundle does its own eigensolves
             n_eigs = min(4, Hk.shape[0] - 1)
             w, X = smallest_eigs_shift_invert(Hk, k=n_eigs, shift=-HK_SHIFT_RTOL * hmax)
-            if neg and w[0] >= 0:
-                # the inertia counts negative eigenvalues the solve near 0 did not return (an
-                # MD ellipse packing: lambda_min = -0.089 missed, 0.0067 returned): solve again
+            if neg and w[0] >= DECISION_BAND * tol:
+                # the inertia counts eigenvalues below the margin that the solve near 0 did not
+                # return (an MD ellipse packing: lambda_min = -0.089 missed, 0.0067 returned): solve again
                 # below the whole spectrum, lambda(H_k) >= -||H||_2 >= -||H||_inf
                 hinf = float(abs(H).sum(axis=1).max()) if H.nnz else 1.0
                 w, X = smallest_eigs_shift_invert(Hk, k=n_eigs, shift=-2.0 * hinf)
@@ -248,8 +249,8 @@ def hk_test(backbone: Backbone, system, nulls: NullSpaceResult, f, *, solver, cl
     checks = {"H_k": record}
     if neg == 0 and sign_class(lmin, tol) == "positive":
         return Outcome("jammed", 2, "numerical", f"H_k = k A A^T - H(f) is positive definite "
-                       f"(k = {k_eig:.3g}, lambda_min = {lmin:.3g}; LDL^T inertia 0 negative)", f=f,
-                       checks=checks)
+                       f"(k = {k_eig:.3g}, lambda_min = {lmin:.3g}; LDL^T inertia of H_k - "
+                       f"{DECISION_BAND:g} tol I: 0 negative)", f=f, checks=checks)
     why = "it is zero within tolerance"
     if lmin < -tol:
         # an eigenvector of H_k is floppy only up to O(‖H‖/kσ²): project it on null(Aᵀ)
