@@ -721,6 +721,13 @@ DENSE_EIG_MAX_N = 400
 #: 0.7 s per master on the 40×40 lattice (M = 2964, n_ss = 76), most of the run.
 BUNDLE_STRESS_ROWS = 4
 
+#: Stress rows of S equal to within BUNDLE_ROW_DUP_RTOL·max|S| are one constraint of the
+#: master: a lattice's line stresses make every contact of a line the same row (the 40×40
+#: ring: 2964 rows, 76 distinct; ~700 of them binding at f_min made each master a
+#: 985-row QP, 0.5–0.7 s).  Near-duplicates differ by far less than BUNDLE_ROW_RTOL, and
+#: every row is still checked on the master's answer (76 at 1e-8 and 1e-10, 84 at 1e-12).
+BUNDLE_ROW_DUP_RTOL = 1e-10
+
 #: A stress row outside the master counts as violated when (S w − f_min)_i is below
 #: −BUNDLE_ROW_RTOL·max slack: Clarabel's own feasibility accuracy (1e-8) plus a decade.
 BUNDLE_ROW_RTOL = 1e-7

@@ -47,6 +47,7 @@ from ..tolerances import (
     BUNDLE_MAX_ITER,
     BUNDLE_N_EIGS,
     BUNDLE_NCV_FACTOR,
+    BUNDLE_ROW_DUP_RTOL,
     BUNDLE_ROW_RTOL,
     BUNDLE_SHIFT_GAP,
     BUNDLE_SHIFT_MARGIN,
@@ -233,11 +234,14 @@ def maximise_min_eig(system, S, w0, k, *, f_min, n_eigs=BUNDLE_N_EIGS, max_iter=
     rho = max(float(np.linalg.norm(g)), 1e-300) / (BUNDLE_STEP_FRACTION * float(np.linalg.norm(w_hat)))
     history, status, message = [], "max_iter", f"{max_iter} iterations"
     # the stress rows S w ≥ f_min enter the master only when nearly binding (constraint
-    # generation): the smallest forces first, violated rows added until none is
-    rows = np.argsort(S @ w_hat)[:min(m, BUNDLE_STRESS_ROWS * n_ss)]
+    # generation): the smallest forces first, violated rows added until none is, and
+    # one row for each group of equal rows
+    rep = distinct_rows(S)
+    uniq = np.unique(rep)
+    rows = uniq[np.argsort((S @ w_hat)[uniq])[:min(uniq.size, BUNDLE_STRESS_ROWS * n_ss)]]
     it = 0
     for it in range(1, max_iter + 1):
-        qp, rows = _master(a, B, N, SN, S @ w_hat - f_min, w_hat, rho, rows)
+        qp, rows = _master(a, B, N, SN, S @ w_hat - f_min, w_hat, rho, rows, rep)
         if qp.status == "error" or qp.x is None:
             status, message = "error", f"the master QP failed ({qp.backend_status})"
             break
@@ -279,13 +283,25 @@ def maximise_min_eig(system, S, w0, k, *, f_min, n_eigs=BUNDLE_N_EIGS, max_iter=
                         wall_time=time.perf_counter() - t_start)
 
 
-def _master(a, B, N, SN, slack, w_hat, rho, rows):
+def distinct_rows(S):
+    """For each row of S, the index of the first row equal to it within
+    BUNDLE_ROW_DUP_RTOL·max|S| (by rounding: near-equal rows across a rounding boundary
+    stay apart, which only costs the master a row)."""
+    scale = max(float(np.abs(S).max()), 1e-300)
+    _, first, inverse = np.unique(np.round(S / (scale * BUNDLE_ROW_DUP_RTOL)), axis=0,
+                                  return_index=True, return_inverse=True)
+    return first[np.ravel(inverse)]
+
+
+def _master(a, B, N, SN, slack, w_hat, rho, rows, rep):
     """The proximal master QP in x = (z, t), w = ŵ + N z (eᵀS w = M by construction):
 
         min ½ρ‖z‖² − t  s.t.  t + (Nᵀb_j)ᵀz ≤ a_j − b_jᵀŵ,   −(S N z)_i ≤ (S ŵ − f_min)_i, i ∈ rows,
 
-    re-solved with every violated stress row added until S w ≥ f_min holds on all rows
-    (``slack`` = S ŵ − f_min).  Returns the `solve_qp` result and the rows used.
+    re-solved until S w ≥ f_min holds on all rows (``slack`` = S ŵ − f_min): each round
+    adds the representative (``rep``, `distinct_rows`) of every violated row, or the
+    violated rows themselves when their representatives are in already.  Returns the
+    `solve_qp` result and the rows used.
     """
     nc, n_ss = a.size, N.shape[0]
     P = np.zeros((n_ss, n_ss))
@@ -300,10 +316,12 @@ def _master(a, B, N, SN, slack, w_hat, rho, rows):
             return qp, rows
         atol = BUNDLE_ROW_RTOL * max(float(np.abs(slack).max()), 1.0)
         viol = np.flatnonzero(SN @ qp.x[:-1] + slack < -atol)
-        viol = np.setdiff1d(viol, rows)
-        if viol.size == 0:
+        new = np.setdiff1d(rep[viol], rows)
+        if new.size == 0:
+            new = np.setdiff1d(viol, rows)
+        if new.size == 0:
             return qp, rows
-        rows = np.union1d(rows, viol)
+        rows = np.union1d(rows, new)
 
 
 def cutting_plane_bound(S, a, B):
