@@ -239,3 +239,14 @@ def test_every_bundle_candidate_failing_is_inconclusive_with_numbers(monkeypatch
     assert 1 <= len(tries) <= cert.checks["flex_search"]["n_candidates"]
     assert all({"kind", "screen", "lp18_epsilon"} <= set(t) for t in tries)
     assert cert.checks["bundle"]["upper_bound"] < 0
+
+
+def test_distinct_rows_groups_equal_stress_rows_only():
+    """The master's stress rows: rows equal to rounding are one constraint, others stay apart."""
+    rng = np.random.default_rng(3)
+    base = rng.standard_normal((5, 4))
+    S = np.vstack([base, base[[0, 2]] * (1 + 1e-15), base[[1]] + 1e-6])
+    rep = bundle.distinct_rows(S)
+    assert rep[5] == rep[0] and rep[6] == rep[2]
+    assert rep[7] != rep[1] and len(set(rep[:5])) == 5
+    assert all(np.allclose(S[i], S[rep[i]], rtol=0, atol=1e-12) for i in range(len(S)))
