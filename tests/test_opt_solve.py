@@ -50,3 +50,38 @@ def test_a_wrong_ray_is_refuted():
     # and the true certificate passes
     res, failures, _ = box_farkas(G, np.array([3.0]), np.zeros(2), np.ones(2), np.array([2.0]))
     assert not failures and res["farkas_margin"] == pytest.approx(1.0 / 5.0)
+
+
+def _random_lp(seed):
+    """min cᵀx s.t. A_eq x = b, G x ≤ h with singleton bound rows, feasible and bounded
+    by construction (x0 strictly feasible, |x| ≤ 2 as rows)."""
+    rng = np.random.default_rng(seed)
+    n = 12
+    x0 = rng.uniform(-0.5, 0.5, n)
+    A_eq = sp.csr_matrix(rng.standard_normal((3, n)))
+    G = sp.vstack([sp.csr_matrix(rng.standard_normal((20, n))), sp.identity(n), -2.0 * sp.identity(n)],
+                  format="csr")
+    h = np.concatenate([G[:20] @ x0 + rng.uniform(0.1, 1.0, 20), np.full(n, 2.0), np.full(n, 4.0)])
+    return rng.standard_normal(n), A_eq, A_eq @ x0, G, h
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_highs_direct_agrees_with_cvxpy_and_passes_the_same_kkt_check(seed):
+    from jamcert.opt.solve import solve_lp
+
+    c, A_eq, b, G, h = _random_lp(seed)
+    d = solve_lp(c, A_eq, b, G, h, solver="highs_direct")
+    ref = solve_lp(c, A_eq, b, G, h, solver="clarabel")
+    assert d.status == "optimal" and ref.status == "optimal", (d.message, ref.message)
+    assert d.kkt.ok and d.objective == pytest.approx(ref.objective, rel=1e-7, abs=1e-9)
+    # cvxpy's convention for the multipliers, bound rows included: c + A_eqᵀy + Gᵀz = 0
+    assert np.abs(c + A_eq.T @ d.y + G.T @ d.z).max() < 1e-8 and d.z.min() > -1e-12
+
+
+def test_highs_direct_without_a_certificate_never_says_infeasible():
+    from jamcert.opt.solve import solve_lp
+
+    # x ≤ -1 and -x ≤ -1 (x ≥ 1): infeasible; no dual ray is asked for
+    G = sp.csr_matrix([[1.0], [-1.0]])
+    r = solve_lp(np.zeros(1), None, None, G, np.array([-1.0, -1.0]), solver="highs_direct")
+    assert r.status == "inaccurate" and r.x is None

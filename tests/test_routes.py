@@ -300,3 +300,36 @@ def test_hk_one_stress_counts_eigenvalues_below_the_margin(monkeypatch):
     assert (cert.verdict, cert.order) == ("jammed", 2), cert.reason
     tol = cert.checks["H_k"]["zero_tol"]
     assert shifts == [pytest.approx(DECISION_BAND * tol)] and tol > 0
+
+
+def test_lp14_chain_rules():
+    chain = routes.lp_solvers("auto", "clarabel")
+    assert routes.for_size(chain, 10) == ("clarabel", "highs", "scs")
+    big = routes.SCS_FALLBACK_MAX_M + 1
+    assert routes.for_size(chain, big) == ("clarabel", "highs")
+    assert routes.for_size(("scs",), big) == ("scs",)  # a chosen backend is kept
+    m = routes.LP14_DIRECT_MIN_M
+    assert routes.lp14_solvers(chain, m, True) == ("highs_direct", "clarabel", "highs", "scs")
+    assert routes.lp14_solvers(chain, m - 1, True) == chain
+    assert routes.lp14_solvers(chain, m, False) == chain
+    assert routes.lp14_solvers(("clarabel",), 10 * m, True) == ("clarabel",)
+
+
+def test_a_flex_failing_its_motion_check_is_not_asked_of_another_backend(monkeypatch):
+    wrapped, calls = _failing(lp.flex_strict_on_set, "none", lambda r: r)
+    monkeypatch.setattr(lp, "flex_strict_on_set", wrapped)
+    monkeypatch.setattr(F, "find_witness", lambda *a, **kw: (None, {"failed": "made to fail by the test"}))
+    cert = certify(scene("three_contacts_nonconcurrent"))
+    assert cert.verdict == "inconclusive" and "failed the motion check" in cert.reason
+    assert calls == ["clarabel"] and cert.checks["route"]["fallbacks"] == []
+
+
+def test_highs_direct_flex_matches_clarabel_on_lp14():
+    cert = certify(scene("three_contacts_nonconcurrent"))
+    A = cert.details["system"].A
+    mask = np.ones(A.shape[1], dtype=bool)
+    d = lp.flex_strict_on_set(A, mask, solver="highs_direct")
+    ref = lp.flex_strict_on_set(A, mask, solver="clarabel")
+    assert d.status == "optimal" and d.found and ref.found
+    assert d.epsilon == pytest.approx(ref.epsilon, rel=1e-6)
+    assert (A.T @ d.q).min() > 0.99 * d.epsilon  # strict on every contact, re-checked here

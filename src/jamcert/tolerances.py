@@ -209,6 +209,19 @@ SPARSE_FIRST_DOF = 500
 #: Largest N_f for which the dense SVD route is used (SVD of 5000 × 5000 ≈ 30 s here).
 DENSE_DOF_LIMIT = 5000
 
+# ──── LP backends of method="auto" (benchmarks/bench_lp14.py, docs/auto.md) ──────
+
+#: LP (14) goes to HiGHS called directly (no cvxpy) first when the packing has rotational
+#: DOFs and at least this many contacts.  Measured in one run (best of 2): MD ellipse and
+#: ellipsoid lists 0.24–0.63 s direct against 0.60–1.87 s for Clarabel through cvxpy
+#: (M = 551–2861); on the 1000 MD disks' list Clarabel was faster (0.08 against 0.27 s).
+LP14_DIRECT_MIN_M = 200
+
+#: The LP fallback chain of "auto" (clarabel → highs → scs) tries SCS, a first-order
+#: method, only up to this many contacts: on LP (14) it took 1.5 s at M = 1899 (Clarabel
+#: 0.08 s) and 8–36 s at M = 2861 (Clarabel 1.9–6 s), and > 10 CPU min at M ≈ 18 500.
+SCS_FALLBACK_MAX_M = 1000
+
 #: Largest |ζ| over the contacts above which the summary suggests snapping (exactly
 #: constructed packings touch to ~1e-15; MD packings at pressure p are open by ~1/p).
 OPEN_CONTACT_HINT = 1e-9

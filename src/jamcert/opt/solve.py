@@ -49,6 +49,7 @@ __all__ = [
     "Backend",
     "BACKENDS",
     "LP_SOLVERS",
+    "DIRECT_LP_SOLVERS",
     "SDP_SOLVERS",
     "CLARABEL_RETRY",
     "CLARABEL_NATIVE_STATUSES",
@@ -140,6 +141,14 @@ BACKENDS: dict[str, Backend] = {
 #: Backends that solve the LPs (``certify(solver=...)``, ``jamcert certify --solver``).
 LP_SOLVERS = tuple(BACKENDS)
 
+#: LP backends called without cvxpy (`solve_lp_direct`), for the routes of
+#: `jamcert.pipeline.routes` to pick by size: cvxpy's canonicalisation of LP (14) at
+#: M = 2861 (1000 MD ellipses) cost more than the solve (docs/auto.md, "LP (14) at scale").
+DIRECT_LP_SOLVERS = ("highs_direct",)
+
+#: HiGHS model status (``modelStatusToString``) → cvxpy-like status of `map_status`.
+HIGHS_DIRECT_STATUSES = {"Optimal": "optimal", "Infeasible": "infeasible"}
+
 #: Backends that solve the pre-stress SDP (those with a PSD cone).
 SDP_SOLVERS = tuple(name for name, b in BACKENDS.items() if b.sdp_options is not None)
 
@@ -169,7 +178,7 @@ def check_solver(solver: str, where: str, *, problem: str = "lp") -> str:
     -------
     str
     """
-    allowed = SDP_SOLVERS if problem == "sdp" else LP_SOLVERS
+    allowed = SDP_SOLVERS if problem == "sdp" else LP_SOLVERS + DIRECT_LP_SOLVERS
     key = str(solver).lower()
     if key not in allowed:
         msg = f"{where}: solver must be one of {sorted(allowed)}, got {solver!r}"
@@ -209,6 +218,8 @@ def backend_options(solver: str, user: dict[str, Any] | None, *,
 
 def map_status(solver: str, backend_status: str) -> str:
     """cvxpy's status string → jamcert status, by the backend's table ("error" if unknown)."""
+    if solver in DIRECT_LP_SOLVERS:
+        return HIGHS_DIRECT_STATUSES.get(backend_status, "error")
     return BACKENDS[solver].statuses.get(backend_status, "error")
 
 
@@ -364,33 +375,13 @@ def solve_lp_once(
         ``"optimal"`` only when every recomputed KKT residual is within tolerance;
         ``"infeasible"`` only with a verified Farkas certificate (in ``y``, ``z``).
     """
-    import cvxpy as cp
-
     c, A_eq, b_eq, G, h = standard_form(c, A_eq, b_eq, G, h)
-    x = cp.Variable(c.size)
-    cons = []
-    ce = ci = None
-    if A_eq.shape[0]:
-        ce = A_eq @ x == b_eq
-        cons.append(ce)
-    if G.shape[0]:
-        ci = G @ x <= h
-        cons.append(ci)
-    prob = cp.Problem(cp.Minimize(c @ x), cons)
-    backend_status, backend_msg, stats = solve_problem(
-        prob, solver, backend_options(solver, solver_options), verbose=verbose)
+    if solver in DIRECT_LP_SOLVERS:
+        backend_status, backend_msg, stats, xv, yv, zv = solve_lp_direct(c, A_eq, b_eq, G, h)
+    else:
+        backend_status, backend_msg, stats, xv, yv, zv = solve_lp_cvxpy(
+            c, A_eq, b_eq, G, h, solver, backend_options(solver, solver_options), verbose)
     mapped = map_status(solver, backend_status)
-
-    def val(obj: Any) -> np.ndarray | None:
-        v = None if obj is None else obj.value if obj is x else obj.dual_value
-        if v is None:
-            return None
-        v = np.asarray(v, dtype=float).ravel()
-        return v if np.all(np.isfinite(v)) else None
-
-    xv = val(x)
-    yv = val(ce) if ce is not None else np.zeros(0)
-    zv = val(ci) if ci is not None else np.zeros(0)
     residuals: dict[str, float] = {}
     kkt = None
     objective = None if xv is None else float(c @ xv)
@@ -435,6 +426,112 @@ def solve_lp_once(
     return LPResult(status=status, message=message, x=xv, y=yv, z=zv, objective=objective,
                     kkt=kkt, residuals=residuals, solver_stats=stats,
                     backend_status=backend_status)
+
+
+def _finite(v) -> np.ndarray | None:
+    if v is None:
+        return None
+    v = np.asarray(v, dtype=float).ravel()
+    return v if np.all(np.isfinite(v)) else None
+
+
+def solve_lp_cvxpy(c, A_eq, b_eq, G, h, solver, options, verbose):
+    """The standard form through cvxpy: (backend status, message, stats, x, y, z)."""
+    import cvxpy as cp
+
+    x = cp.Variable(c.size)
+    cons = []
+    ce = ci = None
+    if A_eq.shape[0]:
+        ce = A_eq @ x == b_eq
+        cons.append(ce)
+    if G.shape[0]:
+        ci = G @ x <= h
+        cons.append(ci)
+    prob = cp.Problem(cp.Minimize(c @ x), cons)
+    backend_status, backend_msg, stats = solve_problem(prob, solver, options, verbose=verbose)
+    yv = _finite(ce.dual_value) if ce is not None else np.zeros(0)
+    zv = _finite(ci.dual_value) if ci is not None else np.zeros(0)
+    return backend_status, backend_msg, stats, _finite(x.value), yv, zv
+
+
+def solve_lp_direct(c, A_eq, b_eq, G, h):
+    """The standard form by HiGHS called directly (``"highs_direct"``, no cvxpy).
+
+    Rows of G with one entry become column bounds (LP (14)'s box |q| ≤ 1), the others
+    rows; interior point, then crossover to a vertex (exact multipliers), with the
+    tolerances of `solve_box_lp`.  The multipliers are mapped back to cvxpy's convention
+    (c + A_eqᵀy + Gᵀz = 0, z ≥ 0), a bound's from its column's reduced cost, so that the
+    caller re-checks them with the same `kkt_report`.  No dual ray is asked for: an
+    "Infeasible" comes back without a certificate (the caller makes it "inaccurate").
+
+    Returns
+    -------
+    (backend status, message, stats, x, y, z)
+        The status is HiGHS's model status string.
+    """
+    import highspy
+
+    t0 = time.perf_counter()
+    n = c.size
+    G = sp.csr_matrix(G)
+    nnz_row = np.diff(G.indptr)
+    single = nnz_row == 1
+    # column bounds from the singleton rows g x_j <= h_i: the tightest on each side
+    lower, upper = np.full(n, -np.inf), np.full(n, np.inf)
+    lo_row, up_row = np.full(n, -1), np.full(n, -1)
+    for i in np.flatnonzero(single):
+        j, g = int(G.indices[G.indptr[i]]), float(G.data[G.indptr[i]])
+        b = h[i] / g
+        if g > 0 and b < upper[j]:
+            upper[j], up_row[j] = b, i
+        elif g < 0 and b > lower[j]:
+            lower[j], lo_row[j] = b, i
+    rows = sp.vstack([A_eq, G[~single]], format="csc")
+    m_eq = A_eq.shape[0]
+    row_lo = np.concatenate([b_eq, np.full(rows.shape[0] - m_eq, -highspy.kHighsInf)])
+    row_hi = np.concatenate([b_eq, h[~single]])
+    inf = highspy.kHighsInf
+    lp = highspy.HighsLp()
+    lp.num_col_, lp.num_row_ = n, rows.shape[0]
+    lp.col_cost_ = c
+    lp.col_lower_ = np.where(np.isfinite(lower), lower, -inf)
+    lp.col_upper_ = np.where(np.isfinite(upper), upper, inf)
+    lp.row_lower_ = row_lo
+    lp.row_upper_ = row_hi
+    lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
+    lp.a_matrix_.start_ = rows.indptr
+    lp.a_matrix_.index_ = rows.indices
+    lp.a_matrix_.value_ = rows.data
+    hs = highspy.Highs()
+    hs.setOptionValue("output_flag", False)
+    hs.setOptionValue("solver", "ipm")
+    hs.setOptionValue("primal_feasibility_tolerance", 1e-10)
+    hs.setOptionValue("dual_feasibility_tolerance", 1e-10)
+    hs.passModel(lp)
+    hs.run()
+    backend = hs.modelStatusToString(hs.getModelStatus())
+    x = y = z = None
+    if backend == "Optimal":
+        sol = hs.getSolution()
+        x = _finite(sol.col_value)
+        row_dual = _finite(sol.row_dual)
+        col_dual = _finite(sol.col_dual)
+        if row_dual is not None and col_dual is not None:
+            # HiGHS: c − rowsᵀ row_dual − col_dual = 0; cvxpy: c + A_eqᵀy + Gᵀz = 0
+            y = -row_dual[:m_eq]
+            z = np.zeros(G.shape[0])
+            z[~single] = -row_dual[m_eq:]
+            for j in range(n):
+                d = col_dual[j]  # > 0 at a lower bound, < 0 at an upper bound (minimisation)
+                i = lo_row[j] if d > 0 else up_row[j]
+                if d != 0 and i >= 0:
+                    z[i] = -d / G.data[G.indptr[i]]
+    wall = time.perf_counter() - t0
+    stats = SolverStats(solver_name="highs_direct", solve_time=wall, setup_time=None,
+                        num_iters=int(hs.getInfo().ipm_iteration_count), compile_time=None,
+                        wall_time=wall)
+    return backend, "", stats, x, y, z
 
 
 # --------------------------------------------------------------------------

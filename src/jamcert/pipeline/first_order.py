@@ -26,6 +26,7 @@ from ..tolerances import (
     STRESS_SIGN_RTOL,
 )
 from .margins import ABOVE, BELOW, UNDECIDED, side, sign_class
+from .routes import for_size, lp14_solvers
 from .stages import Backbone, NullSpaceResult, Outcome, SelfStress, inconclusive, preceded_by
 from .witness import find_witness
 
@@ -148,7 +149,8 @@ def find_self_stress(backbone: Backbone, system, nulls: NullSpaceResult, *, solv
         from ..opt import lp  # cvxpy costs ~1 s to import: only when an LP is needed
 
         basis = nulls.S if nulls.n_stresses <= LP13_BASIS_MAX else None
-        for n_try, backend in enumerate(solvers):
+        chain = for_size(solvers, m)
+        for n_try, backend in enumerate(chain):
             with clock("lp13"):
                 # f = S w removes the dependent rows of A f = 0, but with many stresses S is a
                 # large dense block: measured, the full form is faster beyond a few dozen (lp_sdp.md)
@@ -158,8 +160,8 @@ def find_self_stress(backbone: Backbone, system, nulls: NullSpaceResult, *, solv
             kind, f, why = lp13_decision(res, nulls, m, checks["lp13"])
             if kind is not None:
                 break
-            if n_try + 1 < len(solvers):
-                clock.fell_back("lp13", backend, solvers[n_try + 1], why)
+            if n_try + 1 < len(chain):
+                clock.fell_back("lp13", backend, chain[n_try + 1], why)
         if kind is None:
             return inconclusive(1, why, checks, f=f)
         if kind == "none":
@@ -262,14 +264,17 @@ def first_order_flex(backbone: Backbone, system, reason, *, solvers, clock) -> O
 
     ``reason`` says why there is no usable self-stress; the outcome is ``not_jammed``
     (order 1, witness) when the flex passes `find_witness`, else ``inconclusive``.  While
-    LP (14) ends undecided (inaccurate, error) or its flex fails the motion check, the next
-    of ``solvers`` (`routes.lp_solvers`) is tried — another backend returns another point
-    of the flex cone (interior point against vertex) — and the switch is logged on ``clock``.
+    LP (14) ends undecided (inaccurate, error), the next of `routes.lp14_solvers` is tried
+    and the switch logged on ``clock``.  A flex that fails the motion check is final: on
+    every packing of benchmarks/bench_lp14.py where one backend's flex failed, every
+    other backend's failed too, and the fallback had cost up to > 10 CPU min (SCS on the
+    unsnapped 10⁴-disk list, docs/auto.md).
     """
     from ..opt import lp
 
     A = system.A
-    backends = solvers if A.shape[1] else (None,)
+    rotations = bool((backbone.dof.ndof > backbone.packing.dim).any())
+    backends = lp14_solvers(solvers, A.shape[1], rotations) if A.shape[1] else (None,)
     for n_try, backend in enumerate(backends):
         if backend is None:  # no contacts (e.g. rattlers kept): every motion is a strict flex
             q, checks = np.eye(A.shape[0])[0], {}
@@ -288,6 +293,7 @@ def first_order_flex(backbone: Backbone, system, reason, *, solvers, clock) -> O
                                f"({how}) was checked by moving the particles", motion=motion,
                                checks=checks)
             why = "the LP (14) flex failed the motion check"
+            break
         else:
             why = f"LP (14) found no strict flex ({res.status}: {res.message})"
             if res.status in ("optimal", "infeasible"):

@@ -6,7 +6,10 @@ H_k = k A Aᵀ − H(f) and the bundle method (Section VI.B).  ``method="auto"``
 by the measured rules of docs/auto.md and falls back to the next route when one fails,
 instead of failing:
 
-- an LP whose answer fails its re-check goes to the next backend of `LP_FALLBACK`;
+- an LP whose answer fails its re-check goes to the next backend of `LP_FALLBACK` (SCS
+  only up to `SCS_FALLBACK_MAX_M` contacts, `for_size`); LP (14) starts with HiGHS called
+  directly by the rule of `lp14_solvers`, and a flex that fails its motion check is not
+  asked of another backend (measured: they passed or failed together);
 - an ``inconclusive`` of the sparse route goes to the dense one when N_f ≤
   `DENSE_DOF_LIMIT` (the more accurate route: singular values to ε, not √ε; the exact
   second-order test H_V instead of H_k at one finite k) — unless the sparse route has
@@ -19,7 +22,7 @@ Every fallback is logged on the run's `Stopwatch` and reported in ``checks.route
 
 from __future__ import annotations
 
-from ..tolerances import DENSE_DOF_LIMIT, HK_FLOPPY_RTOL
+from ..tolerances import DENSE_DOF_LIMIT, HK_FLOPPY_RTOL, LP14_DIRECT_MIN_M, SCS_FALLBACK_MAX_M
 
 #: ``certify(method=...)``.
 METHODS = ("auto", "dense", "sparse")
@@ -53,6 +56,23 @@ def lp_solvers(method, solver) -> tuple:
     if method != "auto":
         return (solver,)
     return (solver,) + tuple(s for s in LP_FALLBACK if s != solver)
+
+
+def for_size(solvers, m) -> tuple:
+    """The chain ``solvers`` for an LP on ``m`` contacts: SCS as a fallback only up to
+    `SCS_FALLBACK_MAX_M` (a chosen first backend is kept)."""
+    return solvers[:1] + tuple(s for s in solvers[1:] if s != "scs" or m <= SCS_FALLBACK_MAX_M)
+
+
+def lp14_solvers(solvers, m, rotations) -> tuple:
+    """The backends for LP (14) on ``m`` contacts: with a fallback chain (``"auto"``),
+    HiGHS called directly first when the packing has rotational DOFs (``rotations``) and
+    m ≥ `LP14_DIRECT_MIN_M` (docs/auto.md, "LP (14) at scale"); a fixed method's single
+    backend is kept."""
+    chain = for_size(solvers, m)
+    if len(solvers) > 1 and rotations and m >= LP14_DIRECT_MIN_M:
+        return ("highs_direct",) + chain
+    return chain
 
 
 def dense_would_repeat(checks) -> bool:
