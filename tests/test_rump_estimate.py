@@ -82,7 +82,8 @@ def test_certify_proves_from_the_estimate_against_eigvalsh(build):
     unit = p.length_unit()
     power = float(2.0 ** np.round(np.log2(unit)))
     lam, _ = _hk_lmin(p.rescaled(1.0 / power), np.asarray(c.self_stress), r["k"])
-    assert r["factorizations"] <= 2
+    # the working copy's estimate brackets the exact copy's λ_min by three tries at most
+    assert r["factorizations"] <= (2 if power == unit else 3)
     assert 0.9 * lam < r["lower_bound"] <= lam
 
 

@@ -358,11 +358,12 @@ RUMP_SHIFT_FACTOR = 1.25
 RUMP_RETRY_MARGIN = 2.0**-10
 
 # Rump's margin search tries the shift c = RUMP_ESTIMATE_FACTOR x (a float estimate of
-# lambda_min) first, and bisects only when that fails.  The estimate comes from an
-# eigensolver (Ritz values are upper bounds on lambda_min, to its tolerance ~1e-6 here),
-# so 3% below it clears the estimate's error, and the certified bound stays above
-# 0.9 lambda_min (test_stability_studies' margin check) at one factorisation.
-RUMP_ESTIMATE_FACTOR = 0.97
+# lambda_min) first, and bisects only when that fails.  The estimates certify passes are
+# within ~1e-5 relative of lambda_min (ARPACK shift-invert and LAPACK to rounding, the
+# bundle's eigensolves to 1e-10, -lambda_max(H_V) above lambda_min(H_k) by O(1/k), 1e-5
+# at 10^6 k_ref), so 0.1% below clears them: one factorisation, and the certified margin
+# keeps three digits (Fig. 5: >= 3.52; 0.97 printed 3.42).
+RUMP_ESTIMATE_FACTOR = 0.999
 
 # Default relative tolerance of the bisection on shifts (certified_lower_bound): the
 # bound is within ~0.1% of the best one the method can certify; tighter costs more

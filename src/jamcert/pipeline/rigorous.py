@@ -49,12 +49,17 @@ def rescaled_estimate(estimate, s, rotations):
 
     The exact copy's matrices are D M D with D = 1/s on translation DOFs and 1 on rotation
     DOFs (ζ is scale-free), at the same k and f: λ_min scales by exactly 1/s² without
-    rotational DOFs, and by a factor between min(1, 1/s²) and max(1, 1/s²) with them, so
-    the estimate becomes those two values (tried largest first).
+    rotational DOFs, and by a factor between g_lo = min(1, 1/s²) and g_hi = max(1, 1/s²)
+    with them.  The estimate then becomes λ·g_hi, λ·√(g_lo g_hi), λ·g_lo, tried in turn:
+    the first that proves gives a margin within √(g_lo/g_hi) of λ_min (≥ 0.94 for
+    |s² − 1| ≤ 0.12, the MD packings of bench_scale; 0.71 at worst, s² = 2), in one to
+    three factorisations (g_hi proved a lattice whose bottom mode translates, √(g_lo g_hi)
+    the MD ellipses).
     """
     if estimate is None:
         return None
-    factors = (1.0 / s**2,) if not rotations else (max(1.0, 1.0 / s**2), min(1.0, 1.0 / s**2))
+    lo, hi = min(1.0, 1.0 / s**2), max(1.0, 1.0 / s**2)
+    factors = (1.0 / s**2,) if not rotations else (hi, float(np.sqrt(lo * hi)), lo)
 
     def scale(lam):
         return tuple(lam * g for g in factors)
