@@ -308,11 +308,13 @@ def test_lp14_chain_rules():
     big = routes.SCS_FALLBACK_MAX_M + 1
     assert routes.for_size(chain, big) == ("clarabel", "highs")
     assert routes.for_size(("scs",), big) == ("scs",)  # a chosen backend is kept
-    m = routes.LP14_DIRECT_MIN_M
-    assert routes.lp14_solvers(chain, m, True) == ("highs_direct", "clarabel", "highs", "scs")
-    assert routes.lp14_solvers(chain, m - 1, True) == chain
-    assert routes.lp14_solvers(chain, m, False) == chain
-    assert routes.lp14_solvers(("clarabel",), 10 * m, True) == ("clarabel",)
+    lo, hi = routes.LP14_DIRECT_M
+    assert routes.lp14_solvers(chain, lo, 3) == ("highs_direct", "clarabel", "highs", "scs")
+    assert routes.lp14_solvers(chain, hi, 3) == ("highs_direct", "clarabel", "highs")
+    assert routes.lp14_solvers(chain, hi + 1, 3) == ("clarabel", "highs")
+    assert routes.lp14_solvers(chain, lo - 1, 3) == chain
+    assert routes.lp14_solvers(chain, lo, 2) == chain
+    assert routes.lp14_solvers(("clarabel",), lo, 3) == ("clarabel",)
 
 
 def test_a_flex_failing_its_motion_check_is_not_asked_of_another_backend(monkeypatch):

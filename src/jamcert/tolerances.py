@@ -211,11 +211,13 @@ DENSE_DOF_LIMIT = 5000
 
 # ──── LP backends of method="auto" (benchmarks/bench_lp14.py, docs/auto.md) ──────
 
-#: LP (14) goes to HiGHS called directly (no cvxpy) first when the packing has rotational
-#: DOFs and at least this many contacts.  Measured in one run (best of 2): MD ellipse and
-#: ellipsoid lists 0.24–0.63 s direct against 0.60–1.87 s for Clarabel through cvxpy
-#: (M = 551–2861); on the 1000 MD disks' list Clarabel was faster (0.08 against 0.27 s).
-LP14_DIRECT_MIN_M = 200
+#: LP (14) of a 3D packing with LP14_DIRECT_M[0] ≤ M ≤ LP14_DIRECT_M[1] contacts goes to
+#: HiGHS called directly first (no cvxpy).  bench_lp14.py, one run, best of 2: on every 3D
+#: MD list with 545 ≤ M ≤ 2919 (spheres N = 300, 1000; ellipsoids N = 100) it was
+#: 1.4–4.8× as fast as Clarabel; at M ≈ 280 a wash (0.64–1.02, both ≤ 0.03 s); at
+#: M = 5536 (1000 ellipsoids) 0.39×.  In 2D Clarabel stays first: direct was 0.17–1.07×
+#: on 11 of 13 lists (1.8–2× only on the p = 10⁴ ellipses, M = 2861, one packing).
+LP14_DIRECT_M = (500, 3000)
 
 #: The LP fallback chain of "auto" (clarabel → highs → scs) tries SCS, a first-order
 #: method, only up to this many contacts: on LP (14) it took 1.5 s at M = 1899 (Clarabel

@@ -141,9 +141,9 @@ BACKENDS: dict[str, Backend] = {
 #: Backends that solve the LPs (``certify(solver=...)``, ``jamcert certify --solver``).
 LP_SOLVERS = tuple(BACKENDS)
 
-#: LP backends called without cvxpy (`solve_lp_direct`), for the routes of
-#: `jamcert.pipeline.routes` to pick by size: cvxpy's canonicalisation of LP (14) at
-#: M = 2861 (1000 MD ellipses) cost more than the solve (docs/auto.md, "LP (14) at scale").
+#: LP backends called without cvxpy (`solve_lp_direct`), which `jamcert.pipeline.routes`
+#: picks by a measured rule (LP (14) of 3D packings, `LP14_DIRECT_M`): against Clarabel
+#: through cvxpy on LP (14) it was 0.17–4.8× as fast (docs/auto.md, "LP (14) at scale").
 DIRECT_LP_SOLVERS = ("highs_direct",)
 
 #: HiGHS model status (``modelStatusToString``) → cvxpy-like status of `map_status`.

@@ -273,8 +273,7 @@ def first_order_flex(backbone: Backbone, system, reason, *, solvers, clock) -> O
     from ..opt import lp
 
     A = system.A
-    rotations = bool((backbone.dof.ndof > backbone.packing.dim).any())
-    backends = lp14_solvers(solvers, A.shape[1], rotations) if A.shape[1] else (None,)
+    backends = lp14_solvers(solvers, A.shape[1], backbone.packing.dim) if A.shape[1] else (None,)
     for n_try, backend in enumerate(backends):
         if backend is None:  # no contacts (e.g. rattlers kept): every motion is a strict flex
             q, checks = np.eye(A.shape[0])[0], {}

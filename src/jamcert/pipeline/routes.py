@@ -7,9 +7,10 @@ by the measured rules of docs/auto.md and falls back to the next route when one 
 instead of failing:
 
 - an LP whose answer fails its re-check goes to the next backend of `LP_FALLBACK` (SCS
-  only up to `SCS_FALLBACK_MAX_M` contacts, `for_size`); LP (14) starts with HiGHS called
-  directly by the rule of `lp14_solvers`, and a flex that fails its motion check is not
-  asked of another backend (measured: they passed or failed together);
+  only up to `SCS_FALLBACK_MAX_M` contacts, `for_size`); LP (14) of a 3D packing of
+  moderate size starts with HiGHS called directly (`lp14_solvers`), and a flex that fails
+  its motion check is not asked of another backend (measured: they passed or failed
+  together, docs/auto.md "LP (14) at scale");
 - an ``inconclusive`` of the sparse route goes to the dense one when N_f ≤
   `DENSE_DOF_LIMIT` (the more accurate route: singular values to ε, not √ε; the exact
   second-order test H_V instead of H_k at one finite k) — unless the sparse route has
@@ -22,7 +23,7 @@ Every fallback is logged on the run's `Stopwatch` and reported in ``checks.route
 
 from __future__ import annotations
 
-from ..tolerances import DENSE_DOF_LIMIT, HK_FLOPPY_RTOL, LP14_DIRECT_MIN_M, SCS_FALLBACK_MAX_M
+from ..tolerances import DENSE_DOF_LIMIT, HK_FLOPPY_RTOL, LP14_DIRECT_M, SCS_FALLBACK_MAX_M
 
 #: ``certify(method=...)``.
 METHODS = ("auto", "dense", "sparse")
@@ -64,13 +65,12 @@ def for_size(solvers, m) -> tuple:
     return solvers[:1] + tuple(s for s in solvers[1:] if s != "scs" or m <= SCS_FALLBACK_MAX_M)
 
 
-def lp14_solvers(solvers, m, rotations) -> tuple:
-    """The backends for LP (14) on ``m`` contacts: with a fallback chain (``"auto"``),
-    HiGHS called directly first when the packing has rotational DOFs (``rotations``) and
-    m ≥ `LP14_DIRECT_MIN_M` (docs/auto.md, "LP (14) at scale"); a fixed method's single
-    backend is kept."""
+def lp14_solvers(solvers, m, dim) -> tuple:
+    """The backends for LP (14) on ``m`` contacts in dimension ``dim``: with a fallback chain
+    (``"auto"``), HiGHS called directly first for a 3D packing with m within
+    `LP14_DIRECT_M` (docs/auto.md, "LP (14) at scale"); a fixed method's backend is kept."""
     chain = for_size(solvers, m)
-    if len(solvers) > 1 and rotations and m >= LP14_DIRECT_MIN_M:
+    if len(solvers) > 1 and dim == 3 and LP14_DIRECT_M[0] <= m <= LP14_DIRECT_M[1]:
         return ("highs_direct",) + chain
     return chain
 
