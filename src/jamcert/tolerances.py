@@ -218,6 +218,21 @@ SPARSE_FIRST_DOF = 500
 #: Largest N_f for which the dense SVD route is used (SVD of 5000 × 5000 ≈ 30 s here).
 DENSE_DOF_LIMIT = 5000
 
+# ──── LP backends of method="auto" (benchmarks/bench_lp14.py, docs/auto.md) ──────
+
+#: LP (14) of a 3D packing with LP14_DIRECT_M[0] ≤ M ≤ LP14_DIRECT_M[1] contacts goes to
+#: HiGHS called directly first (no cvxpy).  bench_lp14.py, one run, best of 2: on every 3D
+#: MD list with 545 ≤ M ≤ 2919 (spheres N = 300, 1000; ellipsoids N = 100) it was
+#: 1.4–4.8× as fast as Clarabel; at M ≈ 280 a wash (0.64–1.02, both ≤ 0.03 s); at
+#: M = 5536 (1000 ellipsoids) 0.39×.  In 2D Clarabel stays first: direct was 0.17–1.07×
+#: on 11 of 13 lists (1.8–2× only on the p = 10⁴ ellipses, M = 2861, one packing).
+LP14_DIRECT_M = (500, 3000)
+
+#: The LP fallback chain of "auto" (clarabel → highs → scs) tries SCS, a first-order
+#: method, only up to this many contacts: on LP (14) it took 1.5 s at M = 1899 (Clarabel
+#: 0.08 s) and 8–36 s at M = 2861 (Clarabel 1.9–6 s), and > 10 CPU min at M ≈ 18 500.
+SCS_FALLBACK_MAX_M = 1000
+
 #: Largest |ζ| over the contacts above which the summary suggests snapping (exactly
 #: constructed packings touch to ~1e-15; MD packings at pressure p are open by ~1/p).
 OPEN_CONTACT_HINT = 1e-9
@@ -352,6 +367,14 @@ RUMP_SHIFT_FACTOR = 1.25
 
 # Relative margin of the retry shift over the a-posteriori error of the first try.
 RUMP_RETRY_MARGIN = 2.0**-10
+
+# Rump's margin search tries the shift c = RUMP_ESTIMATE_FACTOR x (a float estimate of
+# lambda_min) first, and bisects only when that fails.  The estimates certify passes are
+# within ~1e-5 relative of lambda_min (ARPACK shift-invert and LAPACK to rounding, the
+# bundle's eigensolves to 1e-10, -lambda_max(H_V) above lambda_min(H_k) by O(1/k), 1e-5
+# at 10^6 k_ref), so 0.1% below clears them: one factorisation, and the certified margin
+# keeps three digits (Fig. 5: >= 3.52; 0.97 printed 3.42).
+RUMP_ESTIMATE_FACTOR = 0.999
 
 # Default relative tolerance of the bisection on shifts (certified_lower_bound): the
 # bound is within ~0.1% of the best one the method can certify; tighter costs more
@@ -728,6 +751,13 @@ DENSE_EIG_MAX_N = 400
 #: and adds violated ones (constraint generation): with all M dense rows Clarabel took
 #: 0.7 s per master on the 40×40 lattice (M = 2964, n_ss = 76), most of the run.
 BUNDLE_STRESS_ROWS = 4
+
+#: Stress rows of S equal to within BUNDLE_ROW_DUP_RTOL·max|S| are one constraint of the
+#: master: a lattice's line stresses make every contact of a line the same row (the 40×40
+#: ring: 2964 rows, 76 distinct; ~700 of them binding at f_min made each master a
+#: 985-row QP, 0.5–0.7 s).  Near-duplicates differ by far less than BUNDLE_ROW_RTOL, and
+#: every row is still checked on the master's answer (76 at 1e-8 and 1e-10, 84 at 1e-12).
+BUNDLE_ROW_DUP_RTOL = 1e-10
 
 #: A stress row outside the master counts as violated when (S w − f_min)_i is below
 #: −BUNDLE_ROW_RTOL·max slack: Clarabel's own feasibility accuracy (1e-8) plus a decade.

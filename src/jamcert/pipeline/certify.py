@@ -58,7 +58,7 @@ from .first_order import (
     rattler_flex,
 )
 from .margins import BELOW, side
-from .rigorous import attach_proof
+from .rigorous import attach_proof, float_estimate, rescaled_estimate
 from .routes import check_dense_size, check_method, dense_would_repeat, lp_solvers, route_record
 from .second_order import hk_test, hv_test
 from .stages import (
@@ -154,8 +154,8 @@ def certify(
               "length_unit": unit, **network_checks(net, contact_tol, packing)}
     backbone = make_backbone(packing, net, rattlers, keep)
     for restart in range(MAX_RATTLER_RESTARTS + 1):
-        analysis = analyse(backbone, solver=solver, rank_rtol=rank_rtol, rigorous=rigorous, k=k,
-                           clock=clock, proof_packing=exact, method=method, solvers=solvers)
+        analysis = analyse(backbone, solvers=solvers, rank_rtol=rank_rtol, rigorous=rigorous, k=k,
+                           clock=clock, proof_packing=exact, method=method)
         checks.update(analysis.outcome.checks)
         if analysis.idle is None or restart == MAX_RATTLER_RESTARTS:
             break
@@ -340,18 +340,19 @@ class Analysis:
     idle: np.ndarray | None = None
 
 
-def analyse(backbone: Backbone, *, solver, rank_rtol, rigorous, k, clock, proof_packing=None,
-            method="auto", solvers=None) -> Analysis:
+def analyse(backbone: Backbone, *, solvers, rank_rtol, rigorous, k, clock, proof_packing=None,
+            method="auto") -> Analysis:
     """Section V.C on one backbone: null spaces, self-stress, first or second order, proof.
 
     Parameters are those of `certify`; ``clock`` collects the timings and fallbacks;
     ``proof_packing`` (see `exact_copy`) is the geometry the proof encloses when the
     backbone's is a rounded rescaling of the stored one; ``solvers`` are the LP backends to
-    try in turn (`routes.lp_solvers`).  With ``method="auto"``, an ``inconclusive`` of the
+    try in turn (`routes.lp_solvers`; the first is ``certify``'s ``solver``, which the
+    second-order LPs use).  With ``method="auto"``, an ``inconclusive`` of the
     sparse route is re-analysed on the dense route when N_f ≤ DENSE_DOF_LIMIT (`routes`).
     """
-    first = analyse_on(backbone, solver=solver, rank_rtol=rank_rtol, rigorous=rigorous, k=k,
-                       clock=clock, proof_packing=proof_packing, method=method, solvers=solvers)
+    first = analyse_on(backbone, solvers=solvers, rank_rtol=rank_rtol, rigorous=rigorous, k=k,
+                       clock=clock, proof_packing=proof_packing, method=method)
     nulls, system = first.nulls, first.system
     sparse_tried = system is not None and system.A.shape[1] > 0 and (nulls is None or nulls.V is None)
     if (method != "auto" or first.outcome.verdict != "inconclusive" or first.idle is not None
@@ -361,13 +362,14 @@ def analyse(backbone: Backbone, *, solver, rank_rtol, rigorous, k, clock, proof_
     # nulls None: the sparse null spaces of A and Aᵀ disagreed
     stage = "null_spaces" if nulls is None or not nulls.complete else "second_order"
     clock.fell_back(stage, "sparse", "dense", first.outcome.reason)
-    return analyse_on(backbone, solver=solver, rank_rtol=rank_rtol, rigorous=rigorous, k=k,
-                      clock=clock, proof_packing=proof_packing, method="dense", solvers=solvers)
+    return analyse_on(backbone, solvers=solvers, rank_rtol=rank_rtol, rigorous=rigorous, k=k,
+                      clock=clock, proof_packing=proof_packing, method="dense")
 
 
-def analyse_on(backbone: Backbone, *, solver, rank_rtol, rigorous, k, clock, proof_packing, method,
-               solvers) -> Analysis:
+def analyse_on(backbone: Backbone, *, solvers, rank_rtol, rigorous, k, clock, proof_packing,
+               method) -> Analysis:
     """`analyse` on one route (``method``), without the fallback to the dense route."""
+    solver = solvers[0]
     if not backbone.mobile:
         if not backbone.rattlers.any():
             return Analysis(backbone, Outcome("jammed", 1, "numerical",
@@ -382,8 +384,8 @@ def analyse_on(backbone: Backbone, *, solver, rank_rtol, rigorous, k, clock, pro
     check_dense_size(method, nf)
     if m == 0:
         nulls = NullSpaceResult(0, nf)
-        return Analysis(backbone, first_order_flex(backbone, system, "no contacts", solver=solver,
-                                                   clock=clock, solvers=solvers), system, nulls)
+        return Analysis(backbone, first_order_flex(backbone, system, "no contacts", solvers=solvers,
+                                                   clock=clock), system, nulls)
     with clock("null_spaces"):
         # the module's globals, read at call time: tests force the sparse route through them
         nulls = find_null_spaces(system, rank_rtol=rank_rtol, sparse_first_dof=SPARSE_FIRST_DOF,
@@ -394,7 +396,7 @@ def analyse_on(backbone: Backbone, *, solver, rank_rtol, rigorous, k, clock, pro
         return Analysis(backbone, inconclusive(1, "every computed eigenvalue of A^T A is zero: the "
                                                   "self-stress space is larger than the sparse route "
                                                   "resolves", nulls.checks), system, nulls)
-    stress = find_self_stress(backbone, system, nulls, solver=solver, clock=clock, solvers=solvers)
+    stress = find_self_stress(backbone, system, nulls, solvers=solvers, clock=clock)
     if isinstance(stress, Outcome):
         return Analysis(backbone, preceded_by(nulls.checks, stress), system, nulls)
     checks = {**nulls.checks, **stress.checks}
@@ -424,8 +426,8 @@ def analyse_on(backbone: Backbone, *, solver, rank_rtol, rigorous, k, clock, pro
                    and side(balance_defect(system.A, f if outcome.f is None else outcome.f),
                             RANK_RTOL) != BELOW)
     if approximate:
-        alt = analyse(backbone, solver=solver, rank_rtol=RANK_RTOL, rigorous=False, k=k, clock=clock,
-                      method=method, solvers=solvers)
+        alt = analyse(backbone, solvers=solvers, rank_rtol=RANK_RTOL, rigorous=False, k=k, clock=clock,
+                      method=method)
         if alt.outcome.verdict == "not_jammed" and alt.outcome.evidence == "witness":
             return replace(alt, outcome=refuted_by_motion(alt.outcome, nulls.zero_rtol))
         defect = balance_defect(system.A, f if outcome.f is None else outcome.f)
@@ -438,7 +440,12 @@ def analyse_on(backbone: Backbone, *, solver, rank_rtol, rigorous, k, clock, pro
         outcome = replace(outcome, checks={**outcome.checks, "approximate_stress": record})
     if rigorous and outcome.verdict == "jammed":
         proved_on = (backbone, system) if proof_packing is None else exact_backbone(proof_packing, backbone)
-        outcome = attach_proof(outcome, *proved_on, k=k, clock=clock)
+        estimate = float_estimate(outcome, nulls.sigma_max)
+        if proof_packing is not None:  # the float λ_min is of the working copy's matrices
+            s = float(proof_packing.semiaxes.max() / backbone.packing.semiaxes.max())
+            rotations = bool((backbone.dof.ndof > backbone.packing.dim).any())
+            estimate = rescaled_estimate(estimate, s, rotations)
+        outcome = attach_proof(outcome, *proved_on, k=k, clock=clock, estimate=estimate)
         if approximate and outcome.evidence == "rigorous":
             outcome = replace(outcome, evidence="numerical", reason=outcome.reason + (
                 f"; the proof is for a stress with A f != 0: the rank rule counted sigma = "
@@ -521,7 +528,9 @@ def _certificate(analysis: Analysis, checks, clock, unit, method) -> Certificate
     rigorous = out.rigorous
     if rigorous is None:
         rigorous = {"attempted": False, "message": "no proof attempted"}
-    checks["route"] = route_record(method, checks, rigorous, clock.fallbacks)
+    # the stages of the final pass only: after a rattler restart ``checks`` still holds the
+    # earlier passes' entries (e.g. an LP (13) that found the non-strict stress)
+    checks["route"] = route_record(method, out.checks, rigorous, clock.fallbacks)
     timings = clock.timings
     return Certificate(
         verdict=out.verdict, order=out.order, evidence=out.evidence, reason=out.reason,

@@ -6,7 +6,11 @@ H_k = k A Aᵀ − H(f) and the bundle method (Section VI.B).  ``method="auto"``
 by the measured rules of docs/auto.md and falls back to the next route when one fails,
 instead of failing:
 
-- an LP whose answer fails its re-check goes to the next backend of `LP_FALLBACK`;
+- an LP whose answer fails its re-check goes to the next backend of `LP_FALLBACK` (SCS
+  only up to `SCS_FALLBACK_MAX_M` contacts, `for_size`); LP (14) of a 3D packing of
+  moderate size starts with HiGHS called directly (`lp14_solvers`), and a flex that fails
+  its motion check is not asked of another backend (measured: they passed or failed
+  together, docs/auto.md "LP (14) at scale");
 - an ``inconclusive`` of the sparse route goes to the dense one when N_f ≤
   `DENSE_DOF_LIMIT` (the more accurate route: singular values to ε, not √ε; the exact
   second-order test H_V instead of H_k at one finite k) — unless the sparse route has
@@ -19,7 +23,7 @@ Every fallback is logged on the run's `Stopwatch` and reported in ``checks.route
 
 from __future__ import annotations
 
-from ..tolerances import DENSE_DOF_LIMIT, HK_FLOPPY_RTOL
+from ..tolerances import DENSE_DOF_LIMIT, HK_FLOPPY_RTOL, LP14_DIRECT_M, SCS_FALLBACK_MAX_M
 
 #: ``certify(method=...)``.
 METHODS = ("auto", "dense", "sparse")
@@ -55,6 +59,22 @@ def lp_solvers(method, solver) -> tuple:
     return (solver,) + tuple(s for s in LP_FALLBACK if s != solver)
 
 
+def for_size(solvers, m) -> tuple:
+    """The chain ``solvers`` for an LP on ``m`` contacts: SCS as a fallback only up to
+    `SCS_FALLBACK_MAX_M` (a chosen first backend is kept)."""
+    return solvers[:1] + tuple(s for s in solvers[1:] if s != "scs" or m <= SCS_FALLBACK_MAX_M)
+
+
+def lp14_solvers(solvers, m, dim) -> tuple:
+    """The backends for LP (14) on ``m`` contacts in dimension ``dim``: with a fallback chain
+    (``"auto"``), HiGHS called directly first for a 3D packing with m within
+    `LP14_DIRECT_M` (docs/auto.md, "LP (14) at scale"); a fixed method's backend is kept."""
+    chain = for_size(solvers, m)
+    if len(solvers) > 1 and dim == 3 and LP14_DIRECT_M[0] <= m <= LP14_DIRECT_M[1]:
+        return ("highs_direct",) + chain
+    return chain
+
+
 def dense_would_repeat(checks) -> bool:
     """Whether the dense route would only repeat a sparse ``inconclusive``: one self-stress,
     H_k with a negative eigenvalue whose eigenvector is a floppy mode (projected residual <
@@ -73,7 +93,8 @@ def route_record(method, checks, rigorous, fallbacks) -> dict:
     ----------
     method : str
     checks : dict
-        The certificate's checks (the stages' own records say what ran).
+        The checks of the final pass (the stages' own records say what ran); after a rattler
+        restart the certificate's checks also hold the earlier passes' entries.
     rigorous : dict
         The proof record (``Certificate.rigorous``).
     fallbacks : list of dict
