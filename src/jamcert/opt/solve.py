@@ -493,24 +493,8 @@ def solve_lp_direct(c, A_eq, b_eq, G, h):
     row_lo = np.concatenate([b_eq, np.full(rows.shape[0] - m_eq, -highspy.kHighsInf)])
     row_hi = np.concatenate([b_eq, h[~single]])
     inf = highspy.kHighsInf
-    lp = highspy.HighsLp()
-    lp.num_col_, lp.num_row_ = n, rows.shape[0]
-    lp.col_cost_ = c
-    lp.col_lower_ = np.where(np.isfinite(lower), lower, -inf)
-    lp.col_upper_ = np.where(np.isfinite(upper), upper, inf)
-    lp.row_lower_ = row_lo
-    lp.row_upper_ = row_hi
-    lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
-    lp.a_matrix_.start_ = rows.indptr
-    lp.a_matrix_.index_ = rows.indices
-    lp.a_matrix_.value_ = rows.data
-    hs = highspy.Highs()
-    hs.setOptionValue("output_flag", False)
-    hs.setOptionValue("solver", "ipm")
-    hs.setOptionValue("primal_feasibility_tolerance", 1e-10)
-    hs.setOptionValue("dual_feasibility_tolerance", 1e-10)
-    hs.passModel(lp)
-    hs.run()
+    hs = highs_ipm(c, np.where(np.isfinite(lower), lower, -inf),
+                   np.where(np.isfinite(upper), upper, inf), rows, row_lo, row_hi)
     backend = hs.modelStatusToString(hs.getModelStatus())
     x = y = z = None
     if backend == "Optimal":
@@ -767,31 +751,38 @@ def _box_lp_clarabel(c, G, g, lower, upper) -> _RawLP:
                   z[m + n:] - z[m:m + n])
 
 
-def _box_lp_highs(c, G, g, lower, upper, *, farkas) -> _RawLP:
-    """The scaled box LP by HiGHS (its dual ray after ``Infeasible`` when ``farkas``)."""
+def highs_ipm(c, lower, upper, rows, row_lo, row_hi):
+    """min cᵀx s.t. row_lo ≤ rows x ≤ row_hi, lower ≤ x ≤ upper by HiGHS's interior point
+    with crossover (a vertex: exact multipliers; measured on the 500-sphere snap LP, 1498
+    columns and 1360 rows, 0.37 s against 2.4 s for dual simplex); the solved ``Highs``."""
     import highspy
 
-    m, n = G.shape
     lp = highspy.HighsLp()
-    lp.num_col_, lp.num_row_ = n, m
+    lp.num_col_, lp.num_row_ = rows.shape[1], rows.shape[0]
     lp.col_cost_ = c
     lp.col_lower_ = lower
     lp.col_upper_ = upper
-    lp.row_lower_ = g
-    lp.row_upper_ = np.full(m, highspy.kHighsInf)
+    lp.row_lower_ = row_lo
+    lp.row_upper_ = row_hi
     lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
-    lp.a_matrix_.start_ = G.indptr
-    lp.a_matrix_.index_ = G.indices
-    lp.a_matrix_.value_ = G.data
+    lp.a_matrix_.start_ = rows.indptr
+    lp.a_matrix_.index_ = rows.indices
+    lp.a_matrix_.value_ = rows.data
     h = highspy.Highs()
     h.setOptionValue("output_flag", False)
-    # interior point, then crossover to a vertex (exact multipliers): measured on the
-    # 500-sphere LP (1498 columns, 1360 rows) 0.37 s, against 2.4 s for dual simplex
     h.setOptionValue("solver", "ipm")
     h.setOptionValue("primal_feasibility_tolerance", 1e-10)
     h.setOptionValue("dual_feasibility_tolerance", 1e-10)
     h.passModel(lp)
     h.run()
+    return h
+
+
+def _box_lp_highs(c, G, g, lower, upper, *, farkas) -> _RawLP:
+    """The scaled box LP by HiGHS (its dual ray after ``Infeasible`` when ``farkas``)."""
+    import highspy
+
+    h = highs_ipm(c, lower, upper, G, g, np.full(G.shape[0], highspy.kHighsInf))
     text = h.modelStatusToString(h.getModelStatus())
     if text == "Optimal":
         sol = h.getSolution()
