@@ -24,8 +24,9 @@ prediction is rejected and ℓ shrinks.  When the LP's gain and the moves of the
 particles are small, the active pairs and the multipliers go to the Newton polish
 (:func:`jamcert.snap.newton.newton_rounds`), so ζ = 0 holds to rounding.
 
-Only sparse factorisations run (HiGHS's simplex through `jamcert.opt.solve.solve_box_lp`
-and the sparse LDLᵀ of `jamcert.rigidity.ldl` in the polish).  May import: errors,
+Only sparse factorisations run (HiGHS's interior point with crossover, or Clarabel's for
+disks, through `jamcert.opt.solve.solve_box_lp`, and the sparse LDLᵀ of
+`jamcert.rigidity.ldl` in the polish).  May import: errors,
 tolerances, packing, geometry, rigidity, opt, and :mod:`jamcert.snap.newton`,
 :mod:`jamcert.snap.sqp`.
 """
