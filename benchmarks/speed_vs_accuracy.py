@@ -57,6 +57,7 @@ import numba as nb
 import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
+import scipy.sparse.linalg as spla
 from stability_common import IMG, markdown_table, pyplot, save_figure, timed  # noqa: E402  (this folder is on sys.path)
 
 from jamcert import certify, scenes
@@ -90,8 +91,10 @@ SUPPORT_RTOL = 1e-6  # f_c > SUPPORT_RTOL·max f counts as carrying force
 MD_SET = (("disks", 100, 1e6, 1), ("ellipses", 100, 1e6, 1), ("spheres", 100, 1e6, 1),
           ("ellipsoids", 100, 1e4, 1), ("disks", 1000, 1e6, 1), ("ellipses", 1000, 1e4, 1),
           ("spheres", 1000, 1e6, 3))  # (shape, N, p, seed): seed 3 is bench_snap's cached spheres
-#: --heavy adds these (stage 1 only): 1000 MD ellipsoids (p = 1e4, bench_snap's cached packing)
-HEAVY_MD_SET = (("ellipsoids", 1000, 1e4, 1),)
+#: --heavy adds these: 1000 MD ellipsoids (p = 1e4, bench_snap's cached packing; stage 1
+#: only, on the MD list) and 10⁴ MD binary disks (p = 1.2e9, snapped by the LP chain in 40 LPs,
+#: 334 CPU s, docs/snap.md; cached after the first run)
+HEAVY_MD_SET = (("ellipsoids", 1000, 1e4, 1), ("disks", 10000, 1e9, 1))
 #: packings whose snap is not tried and that are not certified: the snap of the 1000 MD
 #: ellipsoids had not finished after 8 CPU min and certify's LP (14) on their MD list after
 #: 3 CPU min (trial runs, stopped); stage 1 runs on the backbone of the MD list (`md_list_system`)
@@ -100,8 +103,15 @@ NOT_SNAPPED = ", MD list, not snapped"
 #: above this many contacts OSQP is not run on LP (13) in the A form (measured here: 12 s at
 #: M = 281 and 68 s at M = 551, for answers that failed the re-check, "inaccurate")
 OSQP_MAX_M = 300
+#: above this many contacts SCS is not run on LP (13) (measured: > 8 CPU min on the 10⁴ MD
+#: disks' list, M = 18,548, killed; 0.4 s at M = 5,536)
+SCS_MAX_M = 10_000
 #: dense interval Cholesky (O(N_f³) in interval arithmetic) only up to this N_f
 DENSE_INTERVAL_MAX_NF = 700
+#: stage 2's dense rows (eigvalsh, LAPACK Cholesky, dense Rump) only up to this N_f: the
+#: issue's "dense methods up to N_f ≈ 5000" (a dense H_k of the 10⁴ MD disks, N_f = 19,012,
+#: is 2.9 GB and an O(N_f³) eigvalsh)
+DENSE_PROOF_MAX_NF = 5000
 
 
 def _quiet(fn, *a, **kw):
@@ -322,7 +332,7 @@ def stress_rows(name, n, A, solvers, echo=False):
             if spec.S.size:
                 row["rel_res"] = float(np.linalg.norm(A.T @ spec.S, 2) / norm_a)
     for s in solvers:
-        if s == "osqp" and m > OSQP_MAX_M:
+        if (s == "osqp" and m > OSQP_MAX_M) or (s == "scs" and m > SCS_MAX_M):
             continue
         r, t = _quiet(lp.strict_self_stress, A, solver=s, find_flex=False)
         if isinstance(r, Exception):
@@ -360,17 +370,25 @@ def proof_rows(name, n, p, c, system):
     nf = mid.shape[0]
     base = {"packing": name, "N": n, "N_f": nf, "k": k, "enclosed": enclosed}
     rows = []
-    dm = mid.toarray()
-    lam, t = _quiet(lambda: float(sla.eigvalsh(dm, subset_by_index=[0, 0])[0]))
-    rows.append({**base, "method": "float λ_min (eigvalsh)", "t": t, "value": lam})
-    ch, t = _quiet(sla.cholesky, dm, lower=True)
-    rows.append({**base, "method": "float Cholesky (LAPACK)", "t": t,
-                 "proved": not isinstance(ch, Exception)})
+    dense = nf <= DENSE_PROOF_MAX_NF
+    if dense:
+        dm = mid.toarray()
+        lam, t = _quiet(lambda: float(sla.eigvalsh(dm, subset_by_index=[0, 0])[0]))
+        rows.append({**base, "method": "float λ_min (eigvalsh)", "t": t, "value": lam})
+        ch, t = _quiet(sla.cholesky, dm, lower=True)
+        rows.append({**base, "method": "float Cholesky (LAPACK)", "t": t,
+                     "proved": not isinstance(ch, Exception)})
+    else:  # the eigenvalue nearest 0 by shift-invert: λ_min only if the inertia has no negative
+        lam, t = _quiet(lambda: float(spla.eigsh(mid.tocsc(), k=1, sigma=0.0,
+                                                 return_eigenvectors=False)[0]))
+        rows.append({**base, "method": "float eigenvalue nearest 0 (shift-invert)", "t": t,
+                     "value": lam})
     neg, t = _quiet(ldl_inertia, mid)
     rows.append({**base, "method": "sparse LDLᵀ inertia (qdldl)", "t": t, "proved": neg == 0})
     for method in ("rump", "interval_cholesky"):
         for sparse in (False, True):
-            if method == "interval_cholesky" and not sparse and nf > DENSE_INTERVAL_MAX_NF:
+            if not sparse and (not dense or (method == "interval_cholesky"
+                                             and nf > DENSE_INTERVAL_MAX_NF)):
                 continue
             pr, t = _quiet(certified_lower_bound, mid, rad, method=method, sparse=sparse)
             label = f"{method} {'sparse' if sparse else 'dense'}"
@@ -1086,8 +1104,9 @@ def main(argv=None):
     ap.add_argument("--cache", default=CACHE)
     ap.add_argument("--no-plot", action="store_true")
     ap.add_argument("--heavy", action="store_true",
-                    help="add HEAVY_MD_SET (1000 MD ellipsoids, stage 1 on the MD list; ~+5 CPU min: "
-                         "HiGHS direct's dual ray took 187 s, cvxpy-HiGHS 81 s)")
+                    help="add HEAVY_MD_SET (1000 MD ellipsoids, stage 1 on the MD list, ~+5 CPU min: "
+                         "HiGHS direct's dual ray took 187 s, cvxpy-HiGHS 81 s; 10^4 MD disks, "
+                         "snapped, all stages)")
     args = ap.parse_args(argv)
     t0 = time.process_time()
     installed = set(cvxpy.installed_solvers())

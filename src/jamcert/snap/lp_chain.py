@@ -209,7 +209,7 @@ def _lp_step(current, dof, unit, grow, net, ell, penalised=True, backend="highs"
     n = A.shape[0]
     # farkas=False: an infeasible LP is a failed step here like any other non-optimal one,
     # and HiGHS's dual ray would cost a second solve
-    if not penalised:  # the multipliers alone: those of a vertex, a self-stress exactly
+    if not penalised:  # no move penalty: HiGHS's multipliers are a vertex's, a self-stress exactly
         G = sp.hstack([A.T, sp.csc_matrix(c[:, None])], format="csc")
         bound = np.concatenate([ell * unit, [ell]])
         res = solve_box_lp(np.r_[np.zeros(n), -1.0], G, -net.zeta, -bound, bound, farkas=False,
@@ -419,7 +419,7 @@ def lp_chain(packing: Packing, proposed, grow, tol: float, max_iter: int, amin: 
                 # still gains, and the Gauss–Newton fallback would close the gaps of a
                 # packing that can still grow (measured: `inconclusive` on the
                 # packing-generation file)
-                # (unpenalised, the LP's own multipliers are a vertex's already)
+                # (unpenalised with HiGHS, the LP's own multipliers are a vertex's already)
                 # Clarabel's multipliers at the end of a chain spread over the optimal face
                 # (10⁴ disks: 21,472 pairs above LP_ACTIVE_IPM where a vertex has ~19,000,
                 # and Newton stalled at 3e-7 on them): the polish starts from HiGHS's vertex
