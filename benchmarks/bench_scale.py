@@ -46,7 +46,7 @@ MD_SERIES = {"disks": [("disks", 100, 1e6, 1), ("disks", 1000, 1e6, 1)],
              "ellipses": [("ellipses", 100, 1e6, 1), ("ellipses", 1000, 1e4, 1)],
              "ellipsoids": [("ellipsoids", 100, 1e4, 1)]}
 #: added by --big
-MD_BIG = {"disks": [("disks", 10000, 1e6, 1)]}
+MD_BIG = {"disks": [("disks", 10000, 1e9, 1)]}
 #: the stages of `certify`'s stopwatch, in pipeline order
 STAGES = ("contacts", "assembly", "null_spaces", "lp13", "lp14", "second_order", "sdp", "bundle",
           "flex_candidates", "lp18", "witness_check", "rigorous")
