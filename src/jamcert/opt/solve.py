@@ -743,7 +743,7 @@ def _box_lp_clarabel(c, G, g, lower, upper) -> _RawLP:
     settings.direct_solve_method = "qdldl"
     sol = clarabel.DefaultSolver(sp.csc_matrix((n, n)), c, A, b,
                                  [clarabel.NonnegativeConeT(m + 2 * n)], settings).solve()
-    if str(sol.status).rsplit(".", 1)[-1] != "Solved":
+    if CLARABEL_NATIVE_STATUSES.get(str(sol.status)) != "optimal":
         return _RawLP(f"clarabel: {sol.status}")
     z = np.asarray(sol.z, dtype=float)
     # c = Gᵀy + (z_lower − z_upper): HiGHS's convention for the column duals

@@ -422,15 +422,15 @@ def analyse_on(backbone: Backbone, *, solvers, rank_rtol, rigorous, k, clock, pr
     # zero_rtol is ~sqrt(eps) (eigenvalues of A^T A), 1.6e-8 on an exact lattice whose
     # stress balances to 2.5e-15
     approximate = (outcome.verdict == "jammed" and rank_rtol is None
-                   and side(nulls.zero_rtol, RANK_RTOL) != BELOW
-                   and side(balance_defect(system.A, f if outcome.f is None else outcome.f),
-                            RANK_RTOL) != BELOW)
+                   and side(nulls.zero_rtol, RANK_RTOL) != BELOW)
+    if approximate:
+        defect = balance_defect(system.A, f if outcome.f is None else outcome.f)
+        approximate = side(defect, RANK_RTOL) != BELOW
     if approximate:
         alt = analyse(backbone, solvers=solvers, rank_rtol=RANK_RTOL, rigorous=False, k=k, clock=clock,
                       method=method)
         if alt.outcome.verdict == "not_jammed" and alt.outcome.evidence == "witness":
             return replace(alt, outcome=refuted_by_motion(alt.outcome, nulls.zero_rtol))
-        defect = balance_defect(system.A, f if outcome.f is None else outcome.f)
         gaps = float(np.abs(backbone.contacts.zeta).max(initial=0.0))
         record = {"zero_rtol": nulls.zero_rtol, "rank_rtol_floor": RANK_RTOL,
                   "fixed_floor_verdict": alt.outcome.verdict, "fixed_floor_reason": alt.outcome.reason,

@@ -257,7 +257,7 @@ def snap_to_contact(packing: Packing, *, contacts=None, forces=None, tol: float 
         try:
             res = _snap_by(route, packing, allnet, contact_list, forces, grow, tol, max_iter,
                            amin, lp_max_iter, sqp_max_iter, proposal, "; ".join(errors) or None)
-            if res.residual <= tol or route == order[-1] or len(order) == 1:
+            if res.residual <= tol or route == order[-1]:
                 return res
             # a degenerate optimum whose gaps Gauss–Newton closed (several self-stresses):
             # it touches but is not the jamming point, and its stress is approximate. The
