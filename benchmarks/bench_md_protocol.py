@@ -54,6 +54,7 @@ def by_decade(history, n, pressure):
 
 
 def one(case, n, seed, pressure, p_lock):
+    """One run with ``generate.P_LOCK`` = p_lock: its CPU time, counts and history."""
     G.P_LOCK = p_lock
     c0 = time.process_time()
     _, _, _, st = generate_packing(n, rng=seed, target_pressure=pressure, check=False,
