@@ -52,11 +52,13 @@ def test_a_wrong_ray_is_refuted():
     assert not failures and res["farkas_margin"] == pytest.approx(1.0 / 5.0)
 
 
+@pytest.mark.parametrize("backend", ["clarabel", "clarabel-faer"])
 @pytest.mark.parametrize("scale", [1.0, 1e-9])
-def test_clarabel_backend_agrees_with_the_highs_vertex(scale):
-    # a random box LP with a unique optimum (generic cost): both backends must return the
-    # same x and value, and multipliers that reproduce c = Gᵀy + z (the re-check); the
-    # rows HiGHS's vertex leaves inactive carry (almost) nothing in Clarabel's answer
+def test_clarabel_backend_agrees_with_the_highs_vertex(scale, backend):
+    # a random box LP with a unique optimum (generic cost): both backends (Clarabel with
+    # either KKT solver) must return the same x and value, and multipliers that reproduce
+    # c = Gᵀy + z (the re-check); the rows HiGHS's vertex leaves inactive carry (almost)
+    # nothing in Clarabel's answer
     rng = np.random.default_rng(3)
     m, n = 40, 25
     G = sp.random(m, n, density=0.3, random_state=4, format="csc") - sp.random(
@@ -65,7 +67,7 @@ def test_clarabel_backend_agrees_with_the_highs_vertex(scale):
     c = rng.normal(size=n)
     lo, up = -scale * np.ones(n), scale * np.ones(n)
     h = solve_box_lp(c, G, g, lo, up)
-    k = solve_box_lp(c, G, g, lo, up, backend="clarabel")
+    k = solve_box_lp(c, G, g, lo, up, backend=backend)
     assert h.status == k.status == "optimal", (h.backend_status, k.backend_status)
     assert "clarabel" in k.backend_status
     assert c @ k.x == pytest.approx(c @ h.x, rel=1e-7, abs=1e-12 * scale)

@@ -53,6 +53,7 @@ __all__ = [
     "DIRECT_LP_SOLVERS",
     "SDP_SOLVERS",
     "CLARABEL_RETRY",
+    "BOX_LP_BACKENDS",
     "CLARABEL_NATIVE_STATUSES",
     "check_solver",
     "backend_options",
@@ -597,7 +598,7 @@ class BoxLPResult:
     Attributes
     ----------
     status : {"optimal", "inaccurate", "infeasible", "error"}
-        "optimal" only when HiGHS reports ``Optimal`` *and* the recomputed primal and dual
+        "optimal" only when the backend reports an optimum *and* the recomputed primal and dual
         residuals (``residuals``) are within `PRIMAL_RTOL` / `DUAL_RTOL`; "infeasible"
         only when HiGHS reports ``Infeasible`` *and* its dual ray passes `box_farkas`
         on the original data (``y`` is then the certificate); any other answer, a
@@ -640,20 +641,23 @@ def solve_box_lp(c, G, g, lower, upper, *, farkas=True, backend="highs") -> BoxL
         The ray costs a second solve (5 s after a 0.2 s solve on LP (13) of 1000 MD
         ellipses, docs/speed_vs_accuracy.md); a caller that treats "infeasible" as "error"
         anyway (the snap's LP chain) passes False and gets "error".
-    backend : {"highs", "clarabel"}
+    backend : {"highs", "clarabel", "clarabel-faer"}
         HiGHS: interior point with crossover, so ``y`` is a vertex's (inactive rows exactly
-        0). Clarabel: interior point only (QDLDL on the KKT system), ``y`` from the centre
-        of the optimal face (inactive rows ~1e-8 of the largest, degenerate rows mixed);
-        measured 3× faster than HiGHS on the snap's LPs of 10⁴ MD disks (3.4–3.9 against
-        11.3–11.4 s CPU, ~20,000 rows and columns) and 2.6× at 10³, slower on 3D ones
-        (docs/snap.md). Its infeasibility claims are not checked: "error".
+        0). Clarabel: interior point only, ``y`` from the centre of the optimal face
+        (inactive rows ~1e-8 of the largest, degenerate rows mixed), with its KKT system
+        factored by QDLDL (``"clarabel"``) or by faer's supernodal Cholesky
+        (``"clarabel-faer"``, one thread). Measured on the snap's LPs (docs/snap.md, CPU s):
+        10⁴ MD disks 3.4–3.9 (QDLDL) against 11.3–11.4 (HiGHS) and 8.7–9.0 (faer); 1000 MD
+        ellipses 0.3 (either) against 1.4; 1000 MD ellipsoids 7.5 (faer) against 46 (QDLDL)
+        and 100 (HiGHS), where the 3D contact graph's fill makes QDLDL's unblocked
+        factorisation slow. Clarabel's infeasibility claims are not checked: "error".
 
     Returns
     -------
     BoxLPResult
     """
-    if backend not in ("highs", "clarabel"):
-        raise ValueError(f"solve_box_lp: backend must be 'highs' or 'clarabel' (got {backend!r})")
+    if backend not in BOX_LP_BACKENDS:
+        raise ValueError(f"solve_box_lp: backend must be one of {BOX_LP_BACKENDS} (got {backend!r})")
 
     t0 = time.perf_counter()
     c = np.asarray(c, dtype=float)
@@ -674,7 +678,8 @@ def solve_box_lp(c, G, g, lower, upper, *, farkas=True, backend="highs") -> BoxL
     r[~(r > 0)] = 1.0
     Gs = (sp.diags(1.0 / r) @ Gs).tocsc()
     cm = float(np.abs(c * s).max(initial=0.0)) or 1.0
-    run = _box_lp_clarabel if backend == "clarabel" else partial(_box_lp_highs, farkas=farkas)
+    run = (partial(_box_lp_clarabel, kkt=CLARABEL_KKT[backend]) if backend in CLARABEL_KKT
+           else partial(_box_lp_highs, farkas=farkas))
     raw = run(c * s / cm, Gs, g / r, lower / s, upper / s)
     text = raw.text
     x = y = None
@@ -727,8 +732,14 @@ class _RawLP(NamedTuple):
     ray: np.ndarray | None = None
 
 
-def _box_lp_clarabel(c, G, g, lower, upper) -> _RawLP:
-    """The scaled box LP by Clarabel (no infeasibility certificate is read)."""
+#: `solve_box_lp`'s backends, and Clarabel's KKT solver for each of its two
+CLARABEL_KKT = {"clarabel": "qdldl", "clarabel-faer": "faer"}
+BOX_LP_BACKENDS = ("highs", *CLARABEL_KKT)
+
+
+def _box_lp_clarabel(c, G, g, lower, upper, kkt="qdldl") -> _RawLP:
+    """The scaled box LP by Clarabel with the KKT solver ``kkt`` (no infeasibility
+    certificate is read)."""
     import clarabel
 
     m, n = G.shape
@@ -738,9 +749,11 @@ def _box_lp_clarabel(c, G, g, lower, upper) -> _RawLP:
     b = np.concatenate([-g, upper, -lower])
     settings = clarabel.DefaultSettings()
     settings.verbose = False
-    # QDLDL, not "auto": Clarabel 0.11's auto picks faer, 2.3-2.7x slower on these (10⁴ MD
-    # disks' LPs: 8.7-9.0 against 3.4-3.9 s CPU)
-    settings.direct_solve_method = "qdldl"
+    # named, not "auto": Clarabel 0.11's auto picks faer, 2.3-2.7x slower than QDLDL on 2D
+    # LPs (10⁴ MD disks: 8.7-9.0 against 3.4-3.9 s CPU) and 6x faster on 3D ones; one
+    # thread, so that a machine's core count does not change the answer's rounding
+    settings.direct_solve_method = kkt
+    settings.max_threads = 1
     sol = clarabel.DefaultSolver(sp.csc_matrix((n, n)), c, A, b,
                                  [clarabel.NonnegativeConeT(m + 2 * n)], settings).solve()
     if CLARABEL_NATIVE_STATUSES.get(str(sol.status)) != "optimal":

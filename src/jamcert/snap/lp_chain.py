@@ -220,7 +220,7 @@ def _lp_step(current, dof, unit, grow, net, ell, penalised=True, backend="highs"
     cost = np.concatenate([penalty, penalty, [-1.0]])
     upper = np.concatenate([ell * unit, ell * unit, [ell]])
     lower = np.concatenate([np.zeros(2 * n), [-ell]])
-    res = solve_box_lp(cost, G, -net.zeta, lower, upper, farkas=False)
+    res = solve_box_lp(cost, G, -net.zeta, lower, upper, farkas=False, backend=backend)
     if res.status != "optimal":
         return None, res
     return (res.x[:n] - res.x[n:2 * n], float(res.x[2 * n]), res.y), res
@@ -306,13 +306,15 @@ def lp_chain(packing: Packing, proposed, grow, tol: float, max_iter: int, amin: 
     # are rattlers' moves, which the move penalty would merely tidy; without it the LP
     # has half the columns (1000 MD spheres: 0.9–1.5 s CPU per LP instead of 2.2–3.5 s)
     penalised = not packing.round
-    # disks: Clarabel's interior point (QDLDL) solves their LPs 2.6-3x faster than HiGHS's
-    # (10⁴ MD disks: 3.4-3.9 against 11.3-11.4 s CPU per LP; 10³: 0.09 against 0.24 s);
-    # not spheres (1000 MD spheres: 3.3 against 1.6-2.4 s) nor the penalised LPs, whose
-    # plain re-solve wants a vertex.  Its multipliers are the optimal face's centre's, so
-    # an active pair is one above LP_ACTIVE_IPM of the largest (docs/snap.md)
-    backend = "clarabel" if packing.round and d == 2 else "highs"
-    active_rtol = LP_ACTIVE_IPM if backend == "clarabel" else LP_ACTIVE
+    # Clarabel's interior point solves the chain's LPs faster than HiGHS's (CPU s per LP:
+    # 10⁴ MD disks 3.4-3.9 against 11.3-11.4; 1000 MD ellipses 0.3 against 1.4; 1000 MD
+    # spheres 1.3 against 1.5; 1000 MD ellipsoids 7.5 against 100), with QDLDL on the KKT
+    # system in 2D and faer's supernodal Cholesky in 3D, where QDLDL took 46 s on the
+    # ellipsoids' LP and faer 2.3-2.7x QDLDL's time on the disks' (docs/snap.md).  Its
+    # multipliers are the optimal face's centre's, so an active pair is one above
+    # LP_ACTIVE_IPM of the largest, and the polish starts from a vertex (below)
+    backend = "clarabel" if d == 2 else "clarabel-faer"
+    active_rtol = LP_ACTIVE_IPM
     current = packing
     allnet = all_pairs(current)
     listed = np.array([k in keep for k in net_keys(allnet)], dtype=bool)
@@ -401,7 +403,8 @@ def lp_chain(packing: Packing, proposed, grow, tol: float, max_iter: int, amin: 
         # a creep's failed attempt must not hold back the attempt at the chain's end
         due = it >= retry_at[0] if done else (creep >= LP_REPOLISH_LPS and it >= retry_at[1])
         if creep >= LP_SLOW_CLIMB_LPS and polish_failed >= 2:
-            gains = [h[1] for h in history[-creep:] if h[6]]
+            # the last LP_SLOW_CLIMB_LPS only: a creep that decayed to a plateau is a climb
+            gains = [h[1] for h in history[-LP_SLOW_CLIMB_LPS:] if h[6]]
             third = max(len(gains) // 3, 1)
             if len(gains) >= 3 and np.mean(gains[-third:]) >= 0.5 * np.mean(gains[:third]):
                 raise NotNearJammingError(
@@ -419,14 +422,14 @@ def lp_chain(packing: Packing, proposed, grow, tol: float, max_iter: int, amin: 
                 # still gains, and the Gauss–Newton fallback would close the gaps of a
                 # packing that can still grow (measured: `inconclusive` on the
                 # packing-generation file)
-                # (unpenalised with HiGHS, the LP's own multipliers are a vertex's already)
                 # Clarabel's multipliers at the end of a chain spread over the optimal face
                 # (10⁴ disks: 21,472 pairs above LP_ACTIVE_IPM where a vertex has ~19,000,
-                # and Newton stalled at 3e-7 on them): the polish starts from HiGHS's vertex
-                vertex = backend == "highs"
-                plain = (partial(_plain_multipliers, current, dof, unit, grow, allnet, keep, ell)
-                         if penalised or not vertex else dict)
-                first = dict(zip(keys, y, strict=True)) if vertex else {}
+                # and Newton stalled at 3e-7 on them): round particles' polish starts from
+                # HiGHS's vertex; the penalised LP's (several self-stresses mixed, which
+                # the shrunk `ellipsoid_among_six` needs) are tried first, its active ones
+                plain = partial(_plain_multipliers, current, dof, unit, grow, allnet, keep, ell)
+                first = ({k: v for k, v, a in zip(keys, y, act, strict=True) if a}
+                         if penalised else {})
                 out, contacts = _polish(current, first, plain, grow, tol, max_iter, amin,
                                         degenerate_ok=done)
             except SnapError as exc:  # not yet close enough: go on
