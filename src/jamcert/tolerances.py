@@ -624,11 +624,14 @@ LP_MIN_DELTA = 1e-13
 LP_CLIMB_LPS = 10
 
 #: A slow climb: this many LPs in a row in a creep (LP_CREEP_DT / LP_CREEP_SLOPE) whose
-#: gains do not decay (the last third's mean ≥ half the first third's) while every polish
-#: tried among them failed, and the chain stops: the state densifies along a soft
-#: collective mode, far from a jamming point.  Measured on 1000 MD ellipses (α = 1.5,
-#: p = 1e4): 1.2–1.7e-7 per LP at ℓ = 3.9e-4 from LP 13 to LP 100+, every Newton polish
-#: asking for steps of 0.7–1.1 particle sizes.
+#: gains do not decay over the last LP_SLOW_CLIMB_LPS of them (the last third's mean ≥
+#: half the first third's) while at least two polishes tried in the creep failed, and the
+#: chain stops: the state densifies along a soft collective mode, far from a jamming
+#: point.  Measured on 1000 MD ellipses (α = 1.5, p = 1e4; seed 1): 1.2–1.7e-7 per LP at
+#: ℓ = 3.9e-4 from LP 13 to LP 100+, every Newton polish asking for steps of 0.7–1.1
+#: particle sizes; the same seed's trajectory on another CPU crept from 1e-6 down to a
+#: plateau of 2.7–4.3e-8 per LP at ℓ = 2e-4 from LP 17 to LP 150, which a test over the
+#: whole creep (the first third still held the early gains) never stopped.
 LP_SLOW_CLIMB_LPS = 24
 
 # ──── Generator ───────────────────────────────────────────────────────────────
