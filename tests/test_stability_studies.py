@@ -233,9 +233,18 @@ class TestDistanceToJamming:
         assert (c.verdict, c.order) == ("jammed", 1), c.reason
 
     @pytest.mark.parametrize("ratio, pressure", [(1.0, 1e7), (1.5, 1e7)])
-    def test_md_list_past_its_break_is_inconclusive(self, ratio, pressure):
+    def test_md_list_past_its_break_is_inconclusive_or_the_snapped_verdict(self, ratio, pressure):
+        # past p ~ 1e6 the MD list misses contacts of the jamming point (5-10 for disks) or
+        # not, depending on the trajectory, which depends on the CPU numba compiles for:
+        # on one machine the disks' list at 1e7 had 97 contacts on 98 DOFs (inconclusive),
+        # on another a strict self-stress. Either way no verdict the jamming point (the
+        # snap) contradicts, and a `jammed` says that its listed contacts are open
         c = _certify(self.md(ratio, pressure)[0])
-        assert c.verdict == "inconclusive", c.reason
+        assert c.verdict in ("inconclusive", "jammed"), c.reason
+        if c.verdict == "jammed":
+            assert "listed contact(s) are open" in c.reason and "--snap" in c.reason, c.reason
+            ref = _certify(self.snapped(ratio, pressure))
+            assert (ref.verdict, ref.order) == ("jammed", c.order), ref.reason
 
     @pytest.mark.parametrize("ratio, pressure", [(1.0, 1e4), (1.0, 1e7), (1.5, 1e7)])
     def test_default_contact_rule_is_never_jammed_off_the_jamming_point(self, ratio, pressure):
@@ -246,12 +255,23 @@ class TestDistanceToJamming:
         if c.verdict == "not_jammed":
             assert c.evidence == "witness" and "not at a jamming point" in c.reason
 
-    def test_snap_refuses_a_decade_below_where_it_works(self):
+    def test_below_where_the_snap_works_nothing_is_called_jammed(self):
+        # ellipses at p = 1e3 (no MD list: the proposal from the gaps): the chain refused
+        # as a climb on one machine's trajectory, and on another returned a touching
+        # packing whose one self-stress has both signs (inconclusive: the LP (14) flex
+        # fails its motion check); a `jammed` there would need its proof
         from jamcert import snap_to_contact
         from jamcert.errors import NotNearJammingError
 
-        with pytest.raises(NotNearJammingError):
-            snap_to_contact(self.md(1.5, 1e3)[0])
+        try:
+            out = snap_to_contact(self.md(1.5, 1e3)[0]).packing
+        except NotNearJammingError as exc:
+            assert "climbs" in str(exc)
+            return
+        c = _certify(out, rigorous=True)
+        assert c.verdict in ("inconclusive", "not_jammed") or c.evidence == "rigorous", c.reason
+        if c.verdict == "not_jammed":
+            assert c.evidence == "witness", c.reason
 
 
 # ------------------------------------------------------------------ conditioning
