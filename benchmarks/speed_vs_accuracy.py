@@ -123,11 +123,11 @@ def _quiet(fn, *a, **kw):
 # ------------------------------------------------------------------ packings
 def md_packing(shape, n, pressure, cache=CACHE, seed=1):
     """(label, packing): the MD packing (bench_snap's generator settings) snapped to contact,
-    cached; when the snap refuses (hypostatic ellipses creep, docs/snap.md) the MD packing
-    with its contact list as generated (the refusal is cached too)."""
+    cached; when the snap refuses or fails (hypostatic ellipses creep, docs/snap.md) the MD
+    packing with its contact list as generated (the refusal is cached too)."""
     from bench_snap import our_packing
 
-    from jamcert.errors import NotNearJammingError
+    from jamcert.errors import SnapError
     from jamcert.io import read_packing, save_packing
     from jamcert.snap import snap_to_contact
 
@@ -148,7 +148,7 @@ def md_packing(shape, n, pressure, cache=CACHE, seed=1):
                 q = snap_to_contact(p).packing
                 save_packing(q, stem + ".snapped.json")
                 return label + ", snapped", q
-            except NotNearJammingError as exc:
+            except SnapError as exc:  # NotNearJammingError included
                 with open(stem + ".nosnap", "w") as fh:
                     fh.write(str(exc))
     return label + ", MD list (snap refused)", p
