@@ -70,7 +70,11 @@ def find_null_spaces(system, *, rank_rtol, sparse_first_dof, dense_dof_limit, me
             spec = sparse_self_stresses(A.T.tocsc(), rank_rtol=rank_rtol)
             n_fl = spec.S.shape[1]
             n_ss = m - nf + n_fl
-            S = sparse_self_stresses(A, rank_rtol=rank_rtol).S if n_ss <= LP13_BASIS_MAX else None
+            # k above the n_ss that rank-nullity gives: with k = n_ss every computed eigenvalue
+            # is zero and the cluster goes to the block iteration (10⁴ MD disks, n_ss = 6:
+            # 2.9-4.4 CPU s with k = 6, 0.55-0.62 s with k = 8, the same 6 stresses)
+            S = (sparse_self_stresses(A, rank_rtol=rank_rtol, k=max(6, n_ss + 2)).S
+                 if n_ss <= LP13_BASIS_MAX else None)
             if S is not None and S.shape[1] != n_ss:
                 return inconclusive(1, f"the null spaces of A and A^T disagree ({S.shape[1]} stresses, "
                                        f"{n_ss} by rank-nullity)", {})
