@@ -308,13 +308,14 @@ def lp_chain(packing: Packing, proposed, grow, tol: float, max_iter: int, amin: 
     penalised = not packing.round
     # Clarabel's interior point solves the chain's LPs faster than HiGHS's (CPU s per LP:
     # 10⁴ MD disks 3.4-3.9 against 11.3-11.4; 1000 MD ellipses 0.3 against 1.4; 1000 MD
-    # spheres 1.3 against 1.5; 1000 MD ellipsoids 7.5 against 100), with QDLDL on the KKT
-    # system in 2D and faer's supernodal Cholesky in 3D, where QDLDL took 46 s on the
-    # ellipsoids' LP and faer 2.3-2.7x QDLDL's time on the disks' (docs/snap.md).  Its
-    # multipliers are the optimal face's centre's, so an active pair is one above
-    # LP_ACTIVE_IPM of the largest, and the polish starts from a vertex (below)
-    backend = "clarabel" if d == 2 else "clarabel-faer"
-    active_rtol = LP_ACTIVE_IPM
+    # ellipsoids 7.5 against 100), with QDLDL on the KKT system in 2D and faer's supernodal
+    # Cholesky in 3D, where QDLDL took 46 s on the ellipsoids' LP and faer 2.3-2.7x QDLDL's
+    # time on the disks' (docs/snap.md).  Not spheres: their unpenalised LPs are small
+    # for HiGHS (1000 MD spheres, the whole chain of 17 LPs: 30 CPU s against 42 with
+    # faer).  Clarabel's multipliers are the optimal face's centre's, so an active pair is
+    # one above LP_ACTIVE_IPM of the largest, and the polish starts from a vertex (below)
+    backend = "clarabel" if d == 2 else "highs" if packing.round else "clarabel-faer"
+    active_rtol = LP_ACTIVE if backend == "highs" else LP_ACTIVE_IPM
     current = packing
     allnet = all_pairs(current)
     listed = np.array([k in keep for k in net_keys(allnet)], dtype=bool)
@@ -425,11 +426,14 @@ def lp_chain(packing: Packing, proposed, grow, tol: float, max_iter: int, amin: 
                 # Clarabel's multipliers at the end of a chain spread over the optimal face
                 # (10⁴ disks: 21,472 pairs above LP_ACTIVE_IPM where a vertex has ~19,000,
                 # and Newton stalled at 3e-7 on them): round particles' polish starts from
-                # HiGHS's vertex; the penalised LP's (several self-stresses mixed, which
-                # the shrunk `ellipsoid_among_six` needs) are tried first, its active ones
-                plain = partial(_plain_multipliers, current, dof, unit, grow, allnet, keep, ell)
+                # a HiGHS vertex (their own LP's, if HiGHS solved it); the penalised LP's
+                # active multipliers (several self-stresses mixed, which the shrunk
+                # `ellipsoid_among_six` needs) are tried before the plain LP's vertex
+                vertex = backend == "highs" and not penalised
+                plain = dict if vertex else partial(_plain_multipliers, current, dof, unit,
+                                                    grow, allnet, keep, ell)
                 first = ({k: v for k, v, a in zip(keys, y, act, strict=True) if a}
-                         if penalised else {})
+                         if penalised or vertex else {})
                 out, contacts = _polish(current, first, plain, grow, tol, max_iter, amin,
                                         degenerate_ok=done)
             except SnapError as exc:  # not yet close enough: go on
