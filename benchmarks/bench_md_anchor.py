@@ -25,12 +25,13 @@ a markdown table:
 Without ``--anchor`` only jamcert runs and the anchor's numbers recorded in
 docs/md.md (``RECORDED``) are printed beside it.  ``--others`` adds jamcert's rates for
 binary disks, binary ellipses (α = 2) and ellipsoids 1 : 1.22 : 1.5 (α = 1.5, β = 1/2)
-at a small N.
+at ``--others-n`` (with the full measurement run), and their CPU time over the anchor's
+spheres of the same N and seed in the same run (issue 12: ellipsoids within 10×).
 
 Run:  PYTHONPATH=src python3 benchmarks/bench_md_anchor.py
       [--anchor /path/to/PackingGeneration.exe] [--sizes 1000] [--large] [--seeds 1]
       [--pressure 1e12] [--contraction 1e-2] [--others] [--others-n 200]
-      [--others-pressure 1e6] [--workdir DIR]
+      [--others-pressure 1e6] [--others-shapes disks ellipses ellipsoids] [--workdir DIR]
 
 ``--large`` adds N = 10⁴.  The timings are wall times on whatever the machine is doing:
 compare only rows of one run.
@@ -60,11 +61,12 @@ RECORDED = {
                  "pressure": 1.2e12},
 }
 
-OTHERS = [
-    ("binary disks", dict(dim=2, ratio=1.0, mixture="binary")),
-    ("binary ellipses α = 2", dict(dim=2, ratio=2.0, mixture="binary")),
-    ("ellipsoids 1 : 1.22 : 1.5", dict(dim=3, ratio=1.5, beta=0.5, mixture="mono")),
-]
+#: --others: key → (name, generator keywords)
+OTHERS = {
+    "disks": ("binary disks", dict(dim=2, ratio=1.0, mixture="binary")),
+    "ellipses": ("binary ellipses α = 2", dict(dim=2, ratio=2.0, mixture="binary")),
+    "ellipsoids": ("ellipsoids 1 : 1.22 : 1.5", dict(dim=3, ratio=1.5, beta=0.5, mixture="mono")),
+}
 
 CONF = """Particles count: {n}
 Packing size: {L!r} {L!r} {L!r}
@@ -149,6 +151,7 @@ def main():
     ap.add_argument("--others", action="store_true")
     ap.add_argument("--others-n", type=int, default=200)
     ap.add_argument("--others-pressure", type=float, default=1e6)
+    ap.add_argument("--others-shapes", nargs="+", choices=list(OTHERS), default=list(OTHERS))
     ap.add_argument("--workdir", default=None)
     args = ap.parse_args()
     sizes = list(args.sizes) + ([10000] if args.large and 10000 not in args.sizes else [])
@@ -159,6 +162,7 @@ def main():
     print("| code | N | seed | CPU s | wall s | events/particle | collisions/particle | "
           "collisions/CPU s | p | φ_J | jamcert/anchor (CPU) |")
     print("|---|---|---|---|---|---|---|---|---|---|---|")
+    anchor_cpu = {}  # (N, seed) → the anchor's sphere CPU s in this run (or recorded)
     for n in sizes:
         for seed in args.seeds:
             if args.anchor:
@@ -170,21 +174,28 @@ def main():
                 src = "anchor (recorded)"
             j = run_jamcert(n, seed, args.pressure)
             if a and a.get("cpu"):
+                anchor_cpu[n, seed] = a["cpu"]
                 print(_row(src, n, seed, a), flush=True)
                 ratio = f"{j['cpu'] / a['cpu']:.2f}"
             else:
                 ratio = "—"
             print(_row("jamcert", n, seed, j, ratio), flush=True)
     if args.others:
-        print(f"\njamcert alone, to p = {args.others_pressure:g}, N = {args.others_n}\n")
+        # the last column: CPU s over the anchor's for N spheres of the same seed (issue 12:
+        # ellipsoids within 10x), when the anchor ran (or was recorded) at that N
+        print(f"\njamcert alone, to p = {args.others_pressure:g} with the full measurement run "
+              f"(contact network), N = {args.others_n}\n")
         print("| shape | N | seed | CPU s | wall s | events/particle | collisions/particle | "
-              "collisions/CPU s | p | φ_J | Z̄ |")
-        print("|---|---|---|---|---|---|---|---|---|---|---|")
-        for name, kw in OTHERS:
+              "collisions/CPU s | p | φ_J | Z̄ | ÷ anchor's spheres (CPU) |")
+        print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+        for key in args.others_shapes:
+            name, kw = OTHERS[key]
             for seed in args.seeds:
                 j = run_jamcert(args.others_n, seed, args.others_pressure, network=True, **kw)
                 z = f"{j['z']:.3f}" if j["z"] is not None else "—"
-                print(_row(name, args.others_n, seed, j, z), flush=True)
+                a = anchor_cpu.get((args.others_n, seed))
+                vs = f"{j['cpu'] / a:.2f}" if a else "—"
+                print(_row(name, args.others_n, seed, j, z) + f" {vs} |", flush=True)
 
 
 if __name__ == "__main__":
