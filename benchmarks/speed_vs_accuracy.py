@@ -106,6 +106,10 @@ OSQP_MAX_M = 300
 #: above this many contacts SCS is not run on LP (13) (measured: > 8 CPU min on the 10⁴ MD
 #: disks' list, M = 18,548, killed; 0.4 s at M = 5,536)
 SCS_MAX_M = 10_000
+#: HiGHS through cvxpy on LP (13) stops after this many wall seconds (its own time_limit;
+#: the row then says what HiGHS reported): on one machine's list of the 1000 MD ellipsoids
+#: (M = 5,533, no exact stress) it took 81 s, on another's it ran > 20 min and was killed
+CVXPY_HIGHS_TIME_LIMIT = 300.0
 #: dense interval Cholesky (O(N_f³) in interval arithmetic) only up to this N_f
 DENSE_INTERVAL_MAX_NF = 700
 #: stage 2's dense rows (eigvalsh, LAPACK Cholesky, dense Rump) only up to this N_f: the
@@ -334,7 +338,8 @@ def stress_rows(name, n, A, solvers, echo=False):
     for s in solvers:
         if (s == "osqp" and m > OSQP_MAX_M) or (s == "scs" and m > SCS_MAX_M):
             continue
-        r, t = _quiet(lp.strict_self_stress, A, solver=s, find_flex=False)
+        opts = {"highs_options": {"time_limit": CVXPY_HIGHS_TIME_LIMIT}} if s == "highs" else None
+        r, t = _quiet(lp.strict_self_stress, A, solver=s, solver_options=opts, find_flex=False)
         if isinstance(r, Exception):
             add(f"LP13(A) cvxpy {s}", t, status=type(r).__name__)
         else:
