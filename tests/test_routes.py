@@ -216,6 +216,29 @@ def test_a_sparse_inconclusive_goes_to_dense_unless_dense_would_repeat_it(monkey
     assert "zero within tolerance" in fb[0]["why"]
 
 
+@pytest.mark.parametrize("delta, falls_back", [(1e-2, False), (1e-5, True)])
+def test_no_stress_and_a_failed_flex_go_to_dense_only_near_the_rank_floor(monkeypatch, delta,
+                                                                           falls_back):
+    """fig5_near_concurrent (no self-stress; σ_min/σ_max ≈ 0.09 δ) on the sparse route with
+    LP (14)'s flex made to fail its motion check: the dense route would solve the same
+    LP (14) on the same A, so there is no fallback, unless σ_min lies within DECISION_BAND
+    of the sparse zero floor (1e-7), where the SVD might count a stress the sparse
+    spectrum did not."""
+    monkeypatch.setattr(C, "SPARSE_FIRST_DOF", 0)
+    monkeypatch.setattr(F, "find_witness", lambda *a, **kw: (None, {"failed": "made to fail by the test"}))
+    from jamcert import scenes
+
+    cert = certify(scenes.fig5_near_concurrent(2.0, delta))
+    assert cert.verdict == "inconclusive", cert.reason
+    fb = cert.checks["route"]["fallbacks"]
+    # (a fallback per analysis pass: the dense route's answer may restart it)
+    assert bool(fb) is falls_back
+    assert all((f["stage"], f["tried"], f["then"]) == ("second_order", "sparse", "dense") for f in fb)
+    if not falls_back:
+        assert "LP (14) flex failed the motion check" in cert.reason
+        assert cert.checks["route"]["null_spaces"].startswith("sparse")
+
+
 def test_a_decided_no_flex_is_not_asked_again(monkeypatch):
     """LP (14) 'optimal' with no strict flex is an answer, not a failure: no other backend."""
     wrapped, calls = _failing(lp.flex_strict_on_set, "clarabel",

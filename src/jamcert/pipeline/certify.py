@@ -357,7 +357,7 @@ def analyse(backbone: Backbone, *, solvers, rank_rtol, rigorous, k, clock, proof
     sparse_tried = system is not None and system.A.shape[1] > 0 and (nulls is None or nulls.V is None)
     if (method != "auto" or first.outcome.verdict != "inconclusive" or first.idle is not None
             or not sparse_tried or system.A.shape[0] > DENSE_DOF_LIMIT
-            or dense_would_repeat(first.outcome.checks)):
+            or dense_would_repeat(first.outcome.checks, nulls)):
         return first
     # nulls None: the sparse null spaces of A and Aᵀ disagreed
     stage = "null_spaces" if nulls is None or not nulls.complete else "second_order"

@@ -14,7 +14,8 @@ instead of failing:
 - an ``inconclusive`` of the sparse route goes to the dense one when N_f ≤
   `DENSE_DOF_LIMIT` (the more accurate route: singular values to ε, not √ε; the exact
   second-order test H_V instead of H_k at one finite k) — unless the sparse route has
-  already run the motion check on a floppy eigenvector of H_k (`dense_would_repeat`);
+  already run the motion check on a floppy eigenvector of H_k, or found no self-stress
+  and run it on LP (14)'s flex (`dense_would_repeat`);
 - the pre-stress SDP's Clarabel → SCS (`second_order.prestress_sdp`), and the proof's
   stiffness scan (`jamcert.verify.prove_jammed`), which run under every method.
 
@@ -23,7 +24,17 @@ Every fallback is logged on the run's `Stopwatch` and reported in ``checks.route
 
 from __future__ import annotations
 
-from ..tolerances import DENSE_DOF_LIMIT, HK_FLOPPY_RTOL, LP14_DIRECT_M, SCS_FALLBACK_MAX_M
+import numpy as np
+
+from ..tolerances import (
+    DECISION_BAND,
+    DENSE_DOF_LIMIT,
+    HK_FLOPPY_RTOL,
+    LP14_DIRECT_M,
+    RANK_RTOL,
+    SCS_FALLBACK_MAX_M,
+    SPARSE_EIG_FLOOR,
+)
 
 #: ``certify(method=...)``.
 METHODS = ("auto", "dense", "sparse")
@@ -75,15 +86,29 @@ def lp14_solvers(solvers, m, dim) -> tuple:
     return chain
 
 
-def dense_would_repeat(checks) -> bool:
-    """Whether the dense route would only repeat a sparse ``inconclusive``: one self-stress,
-    H_k with a negative eigenvalue whose eigenvector is a floppy mode (projected residual <
-    HK_FLOPPY_RTOL), and the motion check of that direction failed.  H_V's top eigenvector
-    is the same direction; measured on the held-out MD ellipses (N = 300, seed 2) and
-    ellipsoids (N = 100, seed 2), the dense route then failed the same motion check, in
-    0.45 s against the sparse route's 0.047 s and 0.46 against 0.44 s (docs/auto.md)."""
+def dense_would_repeat(checks, nulls=None) -> bool:
+    """Whether the dense route would only repeat a sparse ``inconclusive``.
+
+    Two cases.  One self-stress, H_k with a negative eigenvalue whose eigenvector is a
+    floppy mode (projected residual < HK_FLOPPY_RTOL), and the motion check of that
+    direction failed: H_V's top eigenvector is the same direction; measured on the
+    held-out MD ellipses (N = 300, seed 2) and ellipsoids (N = 100, seed 2), the dense route
+    then failed the same motion check, in 0.45 s against the sparse route's 0.047 s and
+    0.46 against 0.44 s (docs/auto.md).  Or no self-stress (``nulls``: a complete sparse
+    spectrum whose smallest σ/σ_max is above DECISION_BAND × the sparse zero floor, so the
+    SVD counts no stress either) and LP (14)'s flex failed its motion check: the dense
+    route solves the same LP (14) on the same A (measured on MD ellipse lists the snap
+    refuses, N = 300, three seeds: the same inconclusive, 3.5-3.8x the sparse route's time).
+    """
     hk = checks.get("H_k", {})
-    return "bundle" not in checks and hk.get("floppy_residual", float("inf")) < HK_FLOPPY_RTOL
+    if "bundle" not in checks and hk.get("floppy_residual", float("inf")) < HK_FLOPPY_RTOL:
+        return True
+    eigs = checks.get("null_spaces", {}).get("smallest_eigs")
+    if nulls is None or not nulls.complete or nulls.n_stresses or not eigs:
+        return False
+    floor = max(RANK_RTOL, float(np.sqrt(SPARSE_EIG_FLOOR)))
+    return ("lp14" in checks and "witness" in checks
+            and float(np.sqrt(max(min(eigs), 0.0))) > DECISION_BAND * floor)
 
 
 def route_record(method, checks, rigorous, fallbacks) -> dict:
