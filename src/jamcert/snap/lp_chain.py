@@ -311,8 +311,8 @@ def lp_chain(packing: Packing, proposed, grow, tol: float, max_iter: int, amin: 
     # ellipsoids 7.5 against 100), with QDLDL on the KKT system in 2D and faer's supernodal
     # Cholesky in 3D, where QDLDL took 46 s on the ellipsoids' LP and faer 2.3-2.7x QDLDL's
     # time on the disks' (docs/snap.md).  Not spheres: their unpenalised LPs are small
-    # for HiGHS (1000 MD spheres, the whole chain of 17 LPs: 30 CPU s against 42 with
-    # faer).  Clarabel's multipliers are the optimal face's centre's, so an active pair is
+    # for HiGHS (1000 MD spheres, the whole chain: 16 LPs in 25 CPU s against 17 in 42
+    # with faer).  Clarabel's multipliers are the optimal face's centre's, so an active pair is
     # one above LP_ACTIVE_IPM of the largest, and the polish starts from a vertex (below)
     backend = "clarabel" if d == 2 else "highs" if packing.round else "clarabel-faer"
     active_rtol = LP_ACTIVE if backend == "highs" else LP_ACTIVE_IPM
