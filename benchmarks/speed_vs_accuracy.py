@@ -73,14 +73,13 @@ from jamcert.rigidity.spectral import (
     projected_stress,
     sigma_max_estimate,
     sparse_self_stresses,
+    sparse_zero_floor,
 )
 from jamcert.tolerances import (
     BUNDLE_F_MIN,
     DECISION_BAND,
     HK_SHIFT_RTOL,
     HV_EIG_RTOL,
-    RANK_RTOL,
-    SPARSE_EIG_FLOOR,
 )
 from jamcert.verify import certified_lower_bound
 from jamcert.verify.geometry_enclosure import derivative_radii
@@ -277,7 +276,7 @@ def lobpcg_stresses(A, k=10, maxiter=500, precond=False):
     w, v = out[0], out[1]
     # on tiny matrices scipy solves densely and returns no history (0 iterations)
     iters = len(out[2]) if len(out) > 2 else 0
-    zero = np.sqrt(np.maximum(w, 0.0)) <= max(RANK_RTOL, np.sqrt(SPARSE_EIG_FLOOR))
+    zero = np.sqrt(np.maximum(w, 0.0)) <= sparse_zero_floor()
     return v[:, zero], iters
 
 

@@ -15,7 +15,7 @@ import pytest
 from jamcert import certify
 from jamcert.opt import lp
 from jamcert.pipeline import routes
-from jamcert.scenes import SCENES, scene
+from jamcert.scenes import SCENES, fig5_near_concurrent, scene
 
 C = importlib.import_module("jamcert.pipeline.certify")
 F = importlib.import_module("jamcert.pipeline.first_order")
@@ -226,9 +226,7 @@ def test_no_stress_and_a_failed_flex_go_to_dense_only_near_the_rank_floor(monkey
     spectrum did not."""
     monkeypatch.setattr(C, "SPARSE_FIRST_DOF", 0)
     monkeypatch.setattr(F, "find_witness", lambda *a, **kw: (None, {"failed": "made to fail by the test"}))
-    from jamcert import scenes
-
-    cert = certify(scenes.fig5_near_concurrent(2.0, delta))
+    cert = certify(fig5_near_concurrent(2.0, delta))
     assert cert.verdict == "inconclusive", cert.reason
     fb = cert.checks["route"]["fallbacks"]
     # (a fallback per analysis pass: the dense route's answer may restart it)

@@ -26,15 +26,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..tolerances import (
-    DECISION_BAND,
-    DENSE_DOF_LIMIT,
-    HK_FLOPPY_RTOL,
-    LP14_DIRECT_M,
-    RANK_RTOL,
-    SCS_FALLBACK_MAX_M,
-    SPARSE_EIG_FLOOR,
-)
+from ..rigidity.spectral import sparse_zero_floor
+from ..tolerances import DECISION_BAND, DENSE_DOF_LIMIT, HK_FLOPPY_RTOL, LP14_DIRECT_M, SCS_FALLBACK_MAX_M
 
 #: ``certify(method=...)``.
 METHODS = ("auto", "dense", "sparse")
@@ -95,7 +88,8 @@ def dense_would_repeat(checks, nulls=None) -> bool:
     held-out MD ellipses (N = 300, seed 2) and ellipsoids (N = 100, seed 2), the dense route
     then failed the same motion check, in 0.45 s against the sparse route's 0.047 s and
     0.46 against 0.44 s (docs/auto.md).  Or no self-stress (``nulls``: a complete sparse
-    spectrum whose smallest σ/σ_max is above DECISION_BAND × the sparse zero floor, so the
+    spectrum whose smallest σ/σ_max is above DECISION_BAND × `sparse_zero_floor` at the
+    run's rank_rtol, so the
     SVD counts no stress either) and LP (14)'s flex failed its motion check: the dense
     route solves the same LP (14) on the same A (measured on MD ellipse lists the snap
     refuses, N = 300, three seeds: the same inconclusive, 3.5-3.8x the sparse route's time).
@@ -103,10 +97,11 @@ def dense_would_repeat(checks, nulls=None) -> bool:
     hk = checks.get("H_k", {})
     if "bundle" not in checks and hk.get("floppy_residual", float("inf")) < HK_FLOPPY_RTOL:
         return True
-    eigs = checks.get("null_spaces", {}).get("smallest_eigs")
+    record = checks.get("null_spaces", {})
+    eigs = record.get("smallest_eigs")
     if nulls is None or not nulls.complete or nulls.n_stresses or not eigs:
         return False
-    floor = max(RANK_RTOL, float(np.sqrt(SPARSE_EIG_FLOOR)))
+    floor = sparse_zero_floor(record.get("rank_rtol"))
     return ("lp14" in checks and "witness" in checks
             and float(np.sqrt(max(min(eigs), 0.0))) > DECISION_BAND * floor)
 

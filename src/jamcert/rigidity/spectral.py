@@ -252,6 +252,13 @@ class SparseSpectrum:
 
 
 
+def sparse_zero_floor(rank_rtol=None) -> float:
+    """σ/σ_max at or below which the sparse route counts a singular value as zero (before
+    the gap rule): ``rank_rtol`` if given, never below RANK_RTOL nor √SPARSE_EIG_FLOOR,
+    what AᵀA resolves."""
+    return max(RANK_RTOL, float(np.sqrt(SPARSE_EIG_FLOOR)), rank_rtol or 0.0)
+
+
 def sigma_max_estimate(AtA, iters=60):
     """σ_max of A from power iteration on AᵀA (a lower bound, within ~1e-3 after 60 steps
     on packing matrices; svds took 4.4 s at N_f = 3·10⁴ for the same normalisation)."""
@@ -278,7 +285,7 @@ def sparse_self_stresses(A, *, rank_rtol=None, k=6) -> SparseSpectrum:
     AtA = (A.T @ A).tocsc()
     smax = sigma_max_estimate(AtA)
     AtA = AtA / smax**2
-    floor = max(RANK_RTOL, np.sqrt(SPARSE_EIG_FLOOR))
+    floor = sparse_zero_floor()
     first = True
     while True:
         k = min(k, m - 1) if m > 1 else 1
@@ -287,7 +294,7 @@ def sparse_self_stresses(A, *, rank_rtol=None, k=6) -> SparseSpectrum:
         if first:
             w, v = smallest_eigs_shift_invert(AtA, k=k, shift=-1e-6)
         else:
-            w, v = block_shift_invert(AtA, k, -1e-6, zero_tol=max(floor, rank_rtol or 0.0) ** 2)
+            w, v = block_shift_invert(AtA, k, -1e-6, zero_tol=sparse_zero_floor(rank_rtol) ** 2)
         first = False
         w = np.maximum(w, 0.0)
         sv = np.sqrt(w)[::-1]  # descending singular values of the computed part (σ/σ_max)
