@@ -137,8 +137,6 @@ def md_packing(shape, n, pressure, cache=CACHE, seed=1):
     stem = os.path.join(cache, f"{shape}-n{n}-p{pressure:g}-s{seed}")
     label = f"MD {shape} p={pressure:g}"
     if (shape, n) in NO_SNAP:
-        from bench_snap import our_packing
-
         return label + NOT_SNAPPED, our_packing(cache, shape, n, pressure, seed)[0]
     if os.path.exists(stem + ".snapped.json"):
         return label + ", snapped", read_packing(stem + ".snapped.json").packing
